@@ -1,0 +1,25 @@
+"""seac_jax: RL controllers that choose their own control rate, in pure JAX."""
+
+from seac_jax.env import (
+    EnvParams,
+    EnvState,
+    PointMassEnv,
+    StepOutcome,
+    auto_reset_step,
+    observe,
+    sample_task,
+    simulate_action,
+    simulate_step,
+)
+
+__all__ = [
+    "EnvParams",
+    "EnvState",
+    "PointMassEnv",
+    "StepOutcome",
+    "auto_reset_step",
+    "observe",
+    "sample_task",
+    "simulate_action",
+    "simulate_step",
+]
