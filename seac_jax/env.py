@@ -475,8 +475,7 @@ class PointMassEnv(Env):
     terminal state; see :func:`auto_reset_step`.
     """
 
-    def __init__(self, params: EnvParams | None = None, fixed_duration: float | None = None):
-        params = EnvParams() if params is None else params
+    def __init__(self, params: EnvParams = EnvParams(), fixed_duration: float | None = None):  # noqa: B008
         if fixed_duration is not None:
             fd = float(fixed_duration)
             if not (params.min_duration <= fd <= params.max_duration):
@@ -568,7 +567,9 @@ class PointMassEnv(Env):
             task_time=task_time,
         )
         f32 = jnp.float32
+        # Start from the incoming metrics: wrappers (Brax's among them) add their own keys.
         metrics = {
+            **state.metrics,
             "reached_goal": out.reached_goal.astype(f32),
             "crashed": out.crashed.astype(f32),
             "control_steps": steps.astype(f32),
