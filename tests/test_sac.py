@@ -1,0 +1,201 @@
+"""SAC/SEAC: losses by hand, the squashed Gaussian, replay, target updates, probes, runs."""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import seac_jax.sac as sac_module
+from seac_jax.configs import TrainConfig, default_preset, paper_preset
+from seac_jax.networks import sample_action
+from seac_jax.replay import replay_add, replay_init, replay_sample
+from seac_jax.sac import actor_loss, alpha_loss, critic_loss, make_sac, make_train, polyak, soft_q_target
+from seac_jax.types import Transition
+
+
+def tiny(algo="seac", **kw) -> TrainConfig:
+    base = dict(
+        num_envs=8, total_steps=8 * 12, actor_widths=(16,), critic_widths=(16,), batch_size=16,
+        buffer_size=256, warmup_steps=32, updates_per_step=2, eval_every=8 * 4, eval_episodes=8, substeps=2,
+    )
+    base.update(kw)
+    return default_preset(algo, **base)
+
+
+def test_soft_q_target_by_hand():
+    y = soft_q_target(
+        reward=jnp.array([1.0, 2.0, 3.0]),
+        discount=jnp.array([0.9, 0.9, 0.5]),
+        terminated=jnp.array([0.0, 1.0, 0.0]),
+        next_q_min=jnp.array([10.0, 10.0, 4.0]),
+        next_log_prob=jnp.array([-1.0, -2.0, 2.0]),
+        alpha=0.5,
+    )
+    # 1 + 0.9 (10 + 0.5); terminal: 2; 3 + 0.5 (4 - 1)
+    np.testing.assert_allclose(np.asarray(y), [10.45, 2.0, 4.5], rtol=1e-6)
+
+
+def test_critic_actor_alpha_losses_by_hand():
+    q = jnp.array([[1.0, 2.0], [3.0, 4.0]])
+    assert float(critic_loss(q, jnp.array([1.5, 3.0]))) == pytest.approx(0.5 * ((0.25 + 0.25) + (0.0 + 1.0)) / 2)
+    assert float(actor_loss(jnp.array([-1.0, 0.5]), jnp.array([2.0, 3.0]), 0.2)) == pytest.approx(-2.55)
+    log_alpha = jnp.log(0.5)
+    lp, h = jnp.array([-1.0, -3.0]), -2.0
+    assert float(alpha_loss(log_alpha, lp, h)) == pytest.approx(2.0)
+    # d/dlog_alpha of -alpha * mean(lp + H) = -alpha * mean(lp + H) = 2.0: alpha grows when
+    # the entropy (-lp ~ 2) is... below target? here mean(lp + H) = -4 < 0: entropy above
+    # target, so gradient descent lowers alpha.
+    assert float(jax.grad(alpha_loss)(log_alpha, lp, h)) == pytest.approx(2.0)
+
+
+def test_polyak_by_hand():
+    out = polyak({"w": jnp.zeros(3)}, {"w": jnp.ones(3)}, 0.1)
+    np.testing.assert_allclose(np.asarray(out["w"]), 0.1)
+
+
+def test_tanh_gaussian_log_prob_matches_change_of_variables():
+    mean = jnp.array([0.3, -1.2, 0.0])
+    log_std = jnp.array([-0.5, 0.2, 0.7])
+    for seed in range(20):
+        action, log_prob = sample_action(mean, log_std, jax.random.key(seed))
+        pre = jnp.arctanh(action.astype(jnp.float32))
+        std = jnp.exp(log_std)
+        base = jnp.sum(-0.5 * ((pre - mean) / std) ** 2 - log_std - 0.5 * jnp.log(2 * jnp.pi))
+        # Numerical Jacobian of the inverse map a -> atanh(a).
+        jac = jax.jacfwd(jnp.arctanh)(action)
+        expected = base + jnp.log(jnp.abs(jnp.linalg.det(jac)))
+        assert abs(float(log_prob) - float(expected)) < 2e-3 * max(1.0, abs(float(expected)))
+
+
+def test_tanh_gaussian_density_integrates_to_one():
+    grid = jnp.linspace(-0.9999, 0.9999, 20001)
+    mean, log_std = jnp.array([0.4]), jnp.array([-0.3])
+    from seac_jax.networks import action_log_prob
+
+    density = jnp.exp(jax.vmap(lambda a: action_log_prob(mean, log_std, a[None]))(grid))
+    assert abs(float(jnp.trapezoid(density, grid)) - 1.0) < 2e-3
+
+
+def transitions(n, marker=0.0):
+    f = lambda *s: jnp.full((n,) + s, marker, jnp.float32)  # noqa: E731
+    return Transition(f(11), f(3), jnp.arange(n, dtype=jnp.float32) + marker, f(11), f(), f(), f())
+
+
+def test_replay_wraps_around_and_caps_size():
+    example = jax.tree.map(lambda x: x[0], transitions(1))
+    buf = replay_init(example, 8)
+    buf = replay_add(buf, transitions(4, 0.0))
+    assert int(buf.size) == 4 and int(buf.position) == 4
+    buf = replay_add(buf, transitions(4, 10.0))
+    buf = replay_add(buf, transitions(4, 20.0))  # overwrites slots 0-3
+    assert int(buf.size) == 8 and int(buf.position) == 4
+    np.testing.assert_array_equal(np.asarray(buf.data.reward), [20, 21, 22, 23, 10, 11, 12, 13])
+    with pytest.raises(ValueError, match="multiple"):
+        replay_add(buf, transitions(3))
+
+
+def test_replay_samples_only_filled_slots():
+    example = jax.tree.map(lambda x: x[0], transitions(1))
+    buf = replay_add(replay_init(example, 64), transitions(8, 100.0))
+    sample = replay_sample(buf, jax.random.key(0), 4096)
+    rewards = np.asarray(sample.reward)
+    assert set(np.unique(rewards)) == set(100.0 + np.arange(8))
+    # Uniform with replacement: each filled slot about 1/8 of the draws.
+    counts = np.bincount((rewards - 100).astype(int), minlength=8)
+    assert counts.min() > 4096 / 8 * 0.8
+
+
+def probe_state(config, reward, terminated, gamma):
+    """A SAC state whose replay holds only one-step probe transitions."""
+    sac = make_sac(config)
+    hp = dataclasses.replace(config, gamma=gamma).hyperparams()
+    state = sac.init(jax.random.key(0), hp)
+    n = state.replay.capacity
+    obs = jax.random.uniform(jax.random.key(1), (n, 11), minval=-1, maxval=1)
+    act = jax.random.uniform(jax.random.key(2), (n, sac.env.action_size), minval=-1, maxval=1)
+    probe = Transition(obs, act, jnp.full((n,), reward), obs, jnp.full((n,), terminated), jnp.zeros((n,)), jnp.full((n,), 0.2))
+    state = state.replace(replay=replay_add(state.replay, probe))
+    return sac, hp, state
+
+
+@pytest.mark.parametrize("terminated,gamma,expected,tol", [(1.0, 0.99, 0.1, 0.01), (0.0, 0.5, 0.2, 0.02)])
+def test_probe_q_learns_known_value(terminated, gamma, expected, tol):
+    # Reward 1 (scaled by 0.1). Terminal: Q = 0.1. Non-terminal self-loop: Q = 0.1 / (1 - gamma).
+    # The entropy bonus is switched off (alpha ~ 0, not learned) so the values are exact.
+    config = tiny(critic_lr=1e-3, init_alpha=1e-8, alpha_lr=1e-30, buffer_size=256, batch_size=128, critic_widths=(64, 64), tau=0.05)
+    sac, hp, state = probe_state(config, 1.0, terminated, gamma)
+    update = jax.jit(lambda s: jax.lax.scan(lambda c, _: sac.update(c, hp), s, None, 1500)[0])
+    state = update(state)
+    obs = state.replay.data.obs[:64]
+    q = sac_module.TwinQ(config.critic_widths).apply(state.critic_params, obs, state.replay.data.action[:64])
+    # The mean pins the value (0.1 vs 0.2 tells terminal from bootstrapped); every
+    # sample is near it too (the fit of a constant by a small ReLU net is still noisy).
+    # (Bootstrapping through min(Q1, Q2) biases the self-loop value slightly low.)
+    assert abs(float(q.mean()) - expected) < tol, float(q.mean())
+    np.testing.assert_allclose(np.asarray(q), expected, atol=6 * tol)
+
+
+def test_update_moves_target_by_polyak():
+    config = tiny()
+    sac, hp, state = probe_state(config, 1.0, 1.0, 0.99)
+    new, _ = jax.jit(sac.update)(state, hp)
+    expected = polyak(state.target_critic_params, new.critic_params, config.tau)
+    for a, b in zip(jax.tree.leaves(expected), jax.tree.leaves(new.target_critic_params)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6, atol=1e-7)
+
+
+def test_non_finite_loss_keeps_last_good_state():
+    config = tiny()
+    sac, hp, state = probe_state(config, float("nan"), 1.0, 0.99)
+    new, _ = jax.jit(sac.update)(state, hp)
+    assert int(new.bad_update) == 0
+    for a, b in zip(jax.tree.leaves(state.critic_params), jax.tree.leaves(new.critic_params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_seac_and_sac_are_one_trainer():
+    seac, sac = make_sac(tiny("seac")), make_sac(tiny("sac"))
+    assert seac.env.action_size == 3 and seac.env.fixed_duration is None
+    assert sac.env.action_size == 2 and sac.env.fixed_duration == pytest.approx(0.2)
+    # The trainer has no algorithm-specific branch: the difference is the env alone.
+    source = inspect.getsource(sac_module)
+    for word in ("elastic", "fixed_duration", "algo"):
+        assert word not in source.replace("SEAC", ""), word
+
+
+def leaves_equal(a, b):
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        if jnp.issubdtype(x.dtype, jax.dtypes.prng_key):
+            x, y = jax.random.key_data(x), jax.random.key_data(y)
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_same_seed_same_result_and_vmap_over_seeds():
+    config = tiny()
+    train = jax.jit(make_train(config))
+    hp = config.hyperparams()
+    a, _ = train(jax.random.key(3), hp)
+    b, _ = train(jax.random.key(3), hp)
+    leaves_equal(a.actor_params, b.actor_params)
+    keys = jnp.stack([jax.random.key(3), jax.random.key(4)])
+    batched, _ = jax.jit(jax.vmap(make_train(config), in_axes=(0, None)))(keys, hp)
+    first = jax.tree.map(lambda x: x[0], batched.actor_params)
+    for x, y in zip(jax.tree.leaves(first), jax.tree.leaves(a.actor_params)):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-4, atol=1e-5)
+    second = jax.tree.map(lambda x: x[1], batched.actor_params)
+    assert not np.allclose(np.asarray(jax.tree.leaves(second)[0]), np.asarray(jax.tree.leaves(first)[0]))
+
+
+def test_paper_preset_values():
+    cfg = paper_preset("seac")
+    assert cfg.actor_widths == (256, 256) and cfg.batch_size == 256
+    assert cfg.actor_lr == 2e-4 and cfg.gamma == 0.99 and cfg.init_alpha == 0.12
+    assert cfg.buffer_size == 1_000_000 and cfg.warmup_steps == 2500
+    assert cfg.updates_per_step == cfg.num_envs  # update-to-data ratio 1
+    assert float(cfg.hyperparams().target_entropy) == -3.0
+    assert float(paper_preset("sac").hyperparams().target_entropy) == -2.0

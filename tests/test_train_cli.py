@@ -1,0 +1,81 @@
+"""python -m seac_jax.train: bad input exits 2 before compiling; a tiny run writes its files."""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import pytest
+
+from seac_jax import train as train_module
+from seac_jax.configs import default_preset
+
+TINY = [
+    "--num-envs", "8", "--total-steps", "160", "--actor-widths", "16", "--critic-widths", "16",
+    "--batch-size", "16", "--buffer-size", "256", "--warmup-steps", "32", "--updates-per-step", "2",
+    "--eval-every", "32", "--eval-episodes", "8", "--substeps", "2", "--no-progress",
+]
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["--num-envs", "0"], "num_envs=0"),
+        (["--num-envs", "-3"], "num_envs=-3"),
+        (["--actor-widths", ""], "actor_widths=()"),
+        (["--critic-widths", "64,-1"], "critic_widths=(64, -1)"),
+        (["--actor-lr", "nan"], "actor_lr=nan"),
+        (["--critic-lr", "0"], "critic_lr=0.0"),
+        (["--algo", "nope"], "algo='nope'"),
+        (["--algo", "ppo"], "algo='ppo'"),
+        (["--gamma", "1.0"], "gamma=1.0"),
+        (["--batch-size", "4096", "--buffer-size", "1024"], "batch_size=4096"),
+        (["--preset", "fast"], "invalid choice: 'fast'"),
+        (["--num-envs", "many"], "invalid int value: 'many'"),
+    ],
+)
+def test_bad_arguments_exit_2_with_the_value(args, needle, capsys, monkeypatch):
+    # Nothing may be compiled before the arguments are checked.
+    monkeypatch.setattr(train_module, "train", lambda *a, **k: pytest.fail("trained with bad arguments"))
+    with pytest.raises(SystemExit) as exc:
+        train_module.main(args)
+    assert exc.value.code == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_tiny_run_writes_config_metrics_and_final_eval(tmp_path, monkeypatch):
+    monkeypatch.setattr(train_module, "FINAL_EVAL_EPISODES", 16)
+    run_dir = tmp_path / "run"
+    assert train_module.main(TINY + ["--algo", "sac", "--run-dir", str(run_dir), "--seed", "3"]) == 0
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["algo"] == "sac" and config["num_envs"] == 8 and config["seed"] == 3
+    lines = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    assert len(lines) >= 3
+    for key in ("env_steps", "updates", "wall_time", "critic_loss", "actor_loss", "alpha", "eval"):
+        assert key in lines[0]
+    assert [line["env_steps"] for line in lines] == sorted(line["env_steps"] for line in lines)
+    final = json.loads((run_dir / "final_eval.json").read_text())
+    for key in ("success_rate", "crash_rate", "timeout_rate", "mean_return", "median_control_steps", "mean_task_time", "energy_per_task"):
+        assert key in final
+    assert final["episodes"] == 16
+
+
+def test_no_recompilation_across_chunks():
+    compiles = []
+    jax.monitoring.register_event_duration_secs_listener(
+        lambda event, duration, **kw: compiles.append(event) if event == "/jax/core/compile/backend_compile_duration" else None
+    )
+    def count(total_steps):
+        cfg = default_preset(
+            "seac", num_envs=8, total_steps=total_steps, actor_widths=(16,), critic_widths=(16,), batch_size=16,
+            buffer_size=256, warmup_steps=32, updates_per_step=2, eval_every=32, eval_episodes=8, substeps=2,
+        )
+        before = len(compiles)
+        _, history = train_module.train(cfg)
+        return len(compiles) - before, len(history)
+
+    count(96)  # warm the caches of everything outside the chunk loop
+    few, n_few = count(96)
+    many, n_many = count(288)
+    assert n_many > n_few
+    assert many == few, (few, many)
