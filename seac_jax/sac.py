@@ -54,9 +54,14 @@ def alpha_loss(log_alpha, log_prob, target_entropy):
     return -jnp.exp(log_alpha) * jnp.mean(jax.lax.stop_gradient(log_prob) + target_entropy)
 
 
-def _apply_adam(opt: optax.GradientTransformation, grads, opt_state, params):
-    """One optimizer step. optax mixes its int32 step count with floats internally, so
-    standard promotion is allowed inside it only (the suite runs strict promotion)."""
+def _apply_adam(opt: optax.GradientTransformation, grads, opt_state, params, learning_rate):
+    """One Adam step at ``learning_rate`` (traced: it may follow a schedule or a sweep).
+
+    inject_hyperparams reads the rate from its state, so it is written there first. optax
+    mixes its int32 step count with floats internally, so standard promotion is allowed
+    inside it only (the suite runs strict promotion).
+    """
+    opt_state = opt_state._replace(hyperparams={**opt_state.hyperparams, "learning_rate": learning_rate})
     with jax.numpy_dtype_promotion("standard"):
         updates, opt_state = opt.update(grads, opt_state, params)
     return optax.apply_updates(params, updates), opt_state
@@ -112,8 +117,8 @@ class SAC(NamedTuple):
     warmup: Callable[[SACState], SACState]
     train_iterations: Callable[[SACState, Hyperparams, int], tuple[SACState, UpdateMetrics]]
     update: Callable[[SACState, Hyperparams], tuple[SACState, UpdateMetrics]]
-    evaluate: Callable[[dict, jax.Array], EvalMetrics]
-    policy: Callable[[dict, jax.Array], jax.Array]
+    evaluate: Callable[[SACState, jax.Array], EvalMetrics]
+    policy: Callable[[SACState, jax.Array], jax.Array]
 
 
 def make_sac(config: TrainConfig) -> SAC:
@@ -124,6 +129,8 @@ def make_sac(config: TrainConfig) -> SAC:
     critic = TwinQ(config.critic_widths)
     num_envs = config.num_envs
     batch_size = config.batch_size
+    warmup_iters = -(-config.warmup_steps // num_envs)
+    total_updates = max(1, -(-config.total_steps // num_envs) - warmup_iters) * config.updates_per_step
 
     def optimizer(lr):
         # inject_hyperparams lets the learning rate be traced data, not a constant.
@@ -154,9 +161,9 @@ def make_sac(config: TrainConfig) -> SAC:
             bad_update=jnp.full((), -1, jnp.int32),
         )
 
-    def policy(actor_params, obs):
+    def policy(state: SACState, obs: jax.Array) -> jax.Array:
         """Deterministic actions for a batch of observations."""
-        mean, _ = actor.apply(actor_params, obs)
+        mean, _ = actor.apply(state.actor_params, obs)
         return deterministic_action(mean)
 
     def collect(state: SACState, random_actions: bool) -> SACState:
@@ -190,6 +197,9 @@ def make_sac(config: TrainConfig) -> SAC:
     def update(state: SACState, hp: Hyperparams) -> tuple[SACState, UpdateMetrics]:
         """One gradient step of critic, actor and temperature, then the target update."""
         key, k_batch, k_next, k_pi = jax.random.split(state.key, 4)
+        progress = jnp.minimum(state.updates.astype(jnp.float32) / total_updates, 1.0)
+        lr_scale = 1.0 - (1.0 - hp.lr_final_fraction) * progress
+        adam = optimizer(hp.critic_lr)  # the rate passed here is overwritten per step
         batch = replay_sample(state.replay, k_batch, batch_size)
         alpha = jnp.exp(state.log_alpha)
         keys_next = jax.random.split(k_next, batch_size)
@@ -208,7 +218,7 @@ def make_sac(config: TrainConfig) -> SAC:
             return critic_loss(q, target), q
 
         (c_loss, q_pred), c_grads = jax.value_and_grad(critic_objective, has_aux=True)(state.critic_params)
-        critic_params, critic_opt = _apply_adam(optimizer(hp.critic_lr), c_grads, state.critic_opt, state.critic_params)
+        critic_params, critic_opt = _apply_adam(adam, c_grads, state.critic_opt, state.critic_params, hp.critic_lr * lr_scale)
 
         def actor_objective(params):
             mean, log_std = actor.apply(params, batch.obs)
@@ -217,10 +227,10 @@ def make_sac(config: TrainConfig) -> SAC:
             return actor_loss(log_prob, q, alpha), log_prob
 
         (a_loss, log_prob), a_grads = jax.value_and_grad(actor_objective, has_aux=True)(state.actor_params)
-        actor_params, actor_opt = _apply_adam(optimizer(hp.actor_lr), a_grads, state.actor_opt, state.actor_params)
+        actor_params, actor_opt = _apply_adam(adam, a_grads, state.actor_opt, state.actor_params, hp.actor_lr * lr_scale)
 
         t_loss, t_grad = jax.value_and_grad(alpha_loss)(state.log_alpha, log_prob, hp.target_entropy)
-        log_alpha, alpha_opt = _apply_adam(optimizer(hp.alpha_lr), t_grad, state.alpha_opt, state.log_alpha)
+        log_alpha, alpha_opt = _apply_adam(adam, t_grad, state.alpha_opt, state.log_alpha, hp.alpha_lr * lr_scale)
 
         learned = dict(
             actor_params=actor_params,
@@ -252,9 +262,9 @@ def make_sac(config: TrainConfig) -> SAC:
         """``iterations`` collect-and-update iterations as one scan (a training chunk)."""
         return jax.lax.scan(lambda s, _: iteration(s, hp), state, None, iterations)
 
-    def evaluate(actor_params, key: jax.Array) -> EvalMetrics:
+    def evaluate(state: SACState, key: jax.Array) -> EvalMetrics:
         """Deterministic episodes on ``eval_episodes`` fresh tasks."""
-        return run_episodes(env, lambda obs: policy(actor_params, obs), key, config.eval_episodes)
+        return run_episodes(env, lambda obs: policy(state, obs), key, config.eval_episodes)
 
     return SAC(env, init, warmup, train_iterations, update, evaluate, policy)
 

@@ -1,7 +1,11 @@
-"""Train SEAC or SAC from the command line or from Python.
+"""Train SEAC, SAC, PPO or elastic PPO from the command line or from Python.
 
-    python -m seac_jax.train --algo seac --num-envs 1024 [--total-steps N] [--seed S]
-                             [--run-dir DIR] [--preset paper|default] [--<any config field> V]
+    python -m seac_jax.train --algo {seac,sac,ppo,eppo} --num-envs 1024 [--total-steps N]
+        [--seed S] [--run-dir DIR] [--preset paper|default] [--<any config field> V]
+
+``--algo seac`` and ``eppo`` run on the elastic env (the policy chooses each duration);
+``sac`` and ``ppo`` on the paper's fixed 5 Hz env. ``--help`` after ``--algo X`` lists
+that algorithm's fields.
 
 Writes into the run dir: ``config.json``, ``metrics.jsonl`` (one line per log interval) and
 ``final_eval.json`` (1000 fresh tasks, deterministic actions).
@@ -21,9 +25,12 @@ from collections.abc import Callable, Sequence
 import jax
 import numpy as np
 
-from seac_jax.configs import OFF_POLICY, PRESETS, TrainConfig
+from seac_jax.configs import ALGOS, OFF_POLICY, PPOConfig, TrainConfig, config_class, preset
+from seac_jax.ppo import make_ppo
 from seac_jax.rollout import summarize
-from seac_jax.sac import SACState, make_sac
+from seac_jax.sac import make_sac
+
+Config = TrainConfig | PPOConfig
 
 FINAL_EVAL_EPISODES = 1000
 # The final evaluation uses its own key stream, apart from training and periodic evals.
@@ -34,14 +41,22 @@ class NonFiniteLossError(RuntimeError):
     """Training produced a NaN or infinite loss; the state holds the last good update."""
 
 
-def _field_docs() -> dict[str, str]:
-    """Field docstrings of TrainConfig, read from its source, for --help."""
+def make_algorithm(config: Config):
+    """The trainer for a config: SAC for seac/sac, PPO for ppo/eppo."""
+    return make_sac(config) if config.algo in OFF_POLICY else make_ppo(config)
+
+
+def steps_per_iteration(config: Config) -> int:
+    """Transitions one training iteration collects."""
+    return config.num_envs if config.algo in OFF_POLICY else config.rollout_size
+
+
+def _field_docs(cls) -> dict[str, str]:
+    """Field docstrings of a config dataclass, read from its source, for --help."""
     import ast
     import inspect
 
-    from seac_jax import configs
-
-    tree = ast.parse(inspect.getsource(configs.TrainConfig))
+    tree = ast.parse(inspect.getsource(cls))
     body = tree.body[0].body
     docs = {}
     for node, nxt in zip(body, body[1:]):
@@ -62,18 +77,29 @@ def _parse_optional_float(text: str) -> float | None:
     return None if text.lower() == "none" else float(text)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The CLI: every TrainConfig field as --kebab-case, plus preset and run dir."""
-    parser = argparse.ArgumentParser(prog="python -m seac_jax.train", description="Train SEAC (elastic) or SAC (5 Hz).")
-    parser.add_argument("--preset", choices=sorted(PRESETS), default="default", help="base values for every field")
+def _algo_of(argv: Sequence[str]) -> str:
+    """The --algo value (default seac), found before the full parser is built."""
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--algo", default="seac")
+    known, _ = pre.parse_known_args(argv)
+    return known.algo
+
+
+def build_parser(algo: str = "seac") -> argparse.ArgumentParser:
+    """The CLI: every field of the algorithm's config as --kebab-case, plus preset and run dir."""
+    parser = argparse.ArgumentParser(
+        prog="python -m seac_jax.train", description="Train SEAC / SAC (off-policy) or PPO / elastic PPO."
+    )
+    parser.add_argument("--preset", choices=["default", "paper"], default="default", help="base values for every field")
     parser.add_argument("--run-dir", default=None, help="where config.json, metrics.jsonl, final_eval.json go (default runs/<algo>-<seed>)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    docs = _field_docs()
-    for f in dataclasses.fields(TrainConfig):
+    cls = config_class(algo) if algo in ALGOS else TrainConfig
+    docs = _field_docs(cls)
+    for f in dataclasses.fields(cls):
         flag = "--" + f.name.replace("_", "-")
         help_text = docs.get(f.name, "")
         if f.name == "algo":
-            parser.add_argument(flag, default=None, help=help_text + f" Available here: {', '.join(OFF_POLICY)}.")
+            parser.add_argument(flag, default=None, help=f"one of {', '.join(ALGOS)} (default seac)")
         elif f.type in ("int",):
             parser.add_argument(flag, type=int, default=None, help=help_text)
         elif f.type in ("float",):
@@ -89,15 +115,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def config_from_args(args: argparse.Namespace) -> TrainConfig:
+def config_from_args(args: argparse.Namespace) -> Config:
     """Preset values overridden by the flags given."""
     algo = args.algo or "seac"
+    cls = config_class(algo)
     overrides = {
         f.name: getattr(args, f.name)
-        for f in dataclasses.fields(TrainConfig)
-        if f.name != "algo" and getattr(args, f.name) is not None
+        for f in dataclasses.fields(cls)
+        if f.name != "algo" and getattr(args, f.name, None) is not None
     }
-    return PRESETS[args.preset](algo, **overrides)
+    return preset(args.preset, algo, **overrides)
 
 
 def _jsonable(metrics) -> dict[str, float]:
@@ -105,33 +132,32 @@ def _jsonable(metrics) -> dict[str, float]:
 
 
 def train(
-    config: TrainConfig,
+    config: Config,
     run_dir: str | None = None,
     progress: bool = False,
     log: Callable[[dict], None] | None = None,
-) -> tuple[SACState, list[dict]]:
+):
     """Train one agent; returns the final train state and the logged metrics.
 
     Each log line has env_steps, updates, wall_time (s since start, compilation included),
     the mean losses and alpha of the interval, and the evaluation of that moment.
     """
     config.validate()
-    if config.algo not in OFF_POLICY:
-        raise ValueError(f"algo={config.algo!r} is not available in this trainer; use one of {OFF_POLICY}")
     start = time.perf_counter()
-    sac = make_sac(config)
+    algo = make_algorithm(config)
     hp = config.hyperparams()
-    chunk_iters = max(1, config.eval_every // config.num_envs)
-    warmup_iters = -(-config.warmup_steps // config.num_envs)
+    per_iter = steps_per_iteration(config)
+    chunk_iters = max(1, config.eval_every // per_iter)
+    warmup_iters = -(-getattr(config, "warmup_steps", 0) // config.num_envs)
     # Whole chunks only, so every chunk reuses one compiled program (rounded up: a run
     # trains at least total_steps).
-    total_iters = max(0, -(-config.total_steps // config.num_envs) - warmup_iters)
+    total_iters = max(0, -(-(config.total_steps - warmup_iters * config.num_envs) // per_iter))
     total_iters = -(-total_iters // chunk_iters) * chunk_iters
 
-    init = jax.jit(sac.init)
-    warmup = jax.jit(sac.warmup, donate_argnums=0)
-    run_chunk = jax.jit(sac.train_iterations, static_argnums=2, donate_argnums=0)
-    evaluate = jax.jit(sac.evaluate)
+    init = jax.jit(algo.init)
+    warmup = jax.jit(algo.warmup, donate_argnums=0)
+    run_chunk = jax.jit(algo.train_iterations, static_argnums=2, donate_argnums=0)
+    evaluate = jax.jit(algo.evaluate)
 
     if run_dir is not None:
         os.makedirs(run_dir, exist_ok=True)
@@ -155,6 +181,7 @@ def train(
     try:
         while done_iters < total_iters:
             n = chunk_iters
+            updates_before = int(state.updates)
             t0 = time.perf_counter()
             state, metrics = run_chunk(state, hp, n)
             jax.block_until_ready(state)
@@ -166,12 +193,13 @@ def train(
                     f"(env steps <= {int(state.env_steps)}); the returned state is the last good one"
                 )
             eval_key, k = jax.random.split(eval_key)
-            evaluation = summarize(evaluate(state.actor_params, k))
+            evaluation = summarize(evaluate(state, k))
             line = {
                 "env_steps": int(state.env_steps),
                 "updates": int(state.updates),
                 "wall_time": time.perf_counter() - start,
-                "updates_per_s": n * config.updates_per_step / chunk_s,
+                "env_steps_per_s": n * per_iter / chunk_s,
+                "updates_per_s": (int(state.updates) - updates_before) / chunk_s,
                 **_jsonable(jax.tree.map(lambda x: x.mean(), metrics)),
                 "eval": evaluation,
             }
@@ -198,11 +226,15 @@ def train(
     return state, history
 
 
-def final_evaluation(config: TrainConfig, state: SACState, episodes: int = FINAL_EVAL_EPISODES) -> dict:
-    """Deterministic evaluation on fresh tasks from a key used nowhere else."""
-    sac = make_sac(dataclasses.replace(config, eval_episodes=episodes))
+def final_evaluation(config: Config, state, episodes: int = FINAL_EVAL_EPISODES) -> dict:
+    """Deterministic evaluation on fresh tasks from a key used nowhere else.
+
+    The key depends on the seed only, so runs of different algorithms with one seed are
+    evaluated on the same tasks.
+    """
+    algo = make_algorithm(dataclasses.replace(config, eval_episodes=episodes))
     key = jax.random.key(config.seed + FINAL_EVAL_SEED_OFFSET)
-    return summarize(jax.jit(sac.evaluate)(state.actor_params, key))
+    return summarize(jax.jit(algo.evaluate)(state, key))
 
 
 def time_to(history: Sequence[dict], success: float) -> float | None:
@@ -215,13 +247,12 @@ def time_to(history: Sequence[dict], success: float) -> float | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """CLI entry point; returns the exit status."""
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(_algo_of(argv))
     args = parser.parse_args(argv)
     try:
         config = config_from_args(args)
         config.validate()
-        if config.algo not in OFF_POLICY:
-            raise ValueError(f"algo={config.algo!r} is not available yet; choose one of {OFF_POLICY}")
     except (ValueError, TypeError) as err:
         parser.error(str(err))  # exits with status 2, before any compilation
     run_dir = args.run_dir or os.path.join("runs", f"{config.algo}-{config.seed}")

@@ -110,34 +110,59 @@ def test_replay_samples_only_filled_slots():
     assert counts.min() > 4096 / 8 * 0.8
 
 
-def probe_state(config, reward, terminated, gamma):
-    """A SAC state whose replay holds only one-step probe transitions."""
+def probe_state(config, reward, terminated, gamma, chain=False):
+    """A SAC state whose replay holds only probe transitions.
+
+    Plain: one-step transitions (obs -> obs) with the given reward and terminal flag.
+    chain=True: two states, A -> B not terminal and B terminal, reward 1 each, so that
+    Q(B) = scale and Q(A) = scale (1 + gamma): the bootstrap through a truncation-style
+    (non-terminal) transition has a known value.
+    """
     sac = make_sac(config)
     hp = dataclasses.replace(config, gamma=gamma).hyperparams()
     state = sac.init(jax.random.key(0), hp)
     n = state.replay.capacity
     obs = jax.random.uniform(jax.random.key(1), (n, 11), minval=-1, maxval=1)
     act = jax.random.uniform(jax.random.key(2), (n, sac.env.action_size), minval=-1, maxval=1)
-    probe = Transition(obs, act, jnp.full((n,), reward), obs, jnp.full((n,), terminated), jnp.zeros((n,)), jnp.full((n,), 0.2))
+    next_obs = obs
+    term = jnp.full((n,), terminated)
+    if chain:
+        is_a = jnp.arange(n) % 2 == 0
+        obs = jnp.where(is_a[:, None], 0.5, -0.5) * jnp.ones((n, 11))
+        next_obs = jnp.full((n, 11), -0.5)
+        term = jnp.where(is_a, 0.0, 1.0)
+    probe = Transition(obs, act, jnp.full((n,), reward), next_obs, term, jnp.zeros((n,)), jnp.full((n,), 0.2))
     state = state.replace(replay=replay_add(state.replay, probe))
     return sac, hp, state
 
 
-@pytest.mark.parametrize("terminated,gamma,expected,tol", [(1.0, 0.99, 0.1, 0.01), (0.0, 0.5, 0.2, 0.02)])
-def test_probe_q_learns_known_value(terminated, gamma, expected, tol):
-    # Reward 1 (scaled by 0.1). Terminal: Q = 0.1. Non-terminal self-loop: Q = 0.1 / (1 - gamma).
-    # The entropy bonus is switched off (alpha ~ 0, not learned) so the values are exact.
-    config = tiny(critic_lr=1e-3, init_alpha=1e-8, alpha_lr=1e-30, buffer_size=256, batch_size=128, critic_widths=(64, 64), tau=0.05)
-    sac, hp, state = probe_state(config, 1.0, terminated, gamma)
-    update = jax.jit(lambda s: jax.lax.scan(lambda c, _: sac.update(c, hp), s, None, 1500)[0])
-    state = update(state)
-    obs = state.replay.data.obs[:64]
-    q = sac_module.TwinQ(config.critic_widths).apply(state.critic_params, obs, state.replay.data.action[:64])
-    # The mean pins the value (0.1 vs 0.2 tells terminal from bootstrapped); every
-    # sample is near it too (the fit of a constant by a small ReLU net is still noisy).
-    # (Bootstrapping through min(Q1, Q2) biases the self-loop value slightly low.)
-    assert abs(float(q.mean()) - expected) < tol, float(q.mean())
-    np.testing.assert_allclose(np.asarray(q), expected, atol=6 * tol)
+def probe_config():
+    # The entropy bonus is switched off (alpha ~ 0, not learned) and the policy frozen, so
+    # the values are exact.
+    return tiny(critic_lr=1e-3, actor_lr=1e-30, lr_final_fraction=1.0, init_alpha=1e-8, alpha_lr=1e-30,
+                buffer_size=256, batch_size=128, critic_widths=(64, 64), tau=0.05)
+
+
+def trained_q(sac, hp, state, config, updates=1500):
+    state = jax.jit(lambda s: jax.lax.scan(lambda c, _: sac.update(c, hp), s, None, updates)[0])(state)
+    q = sac_module.TwinQ(config.critic_widths).apply(state.critic_params, state.replay.data.obs, state.replay.data.action)
+    return np.asarray(q), np.asarray(state.replay.data.obs[:, 0])
+
+
+def test_probe_q_learns_terminal_reward():
+    # Reward 1 (scaled by 0.1) and terminal: Q = 0.1 everywhere.
+    config = probe_config()
+    q, _ = trained_q(*probe_state(config, 1.0, 1.0, 0.99), config)
+    assert abs(q.mean() - 0.1) < 0.01, q.mean()
+    np.testing.assert_allclose(q, 0.1, atol=0.06)
+
+
+def test_probe_q_bootstraps_through_non_terminal_step():
+    config = probe_config()
+    q, first = trained_q(*probe_state(config, 1.0, 0.0, 0.5, chain=True), config)
+    q_a, q_b = q[first > 0].mean(), q[first < 0].mean()
+    assert abs(q_b - 0.1) < 0.01, q_b
+    assert abs(q_a - 0.1 * (1 + 0.5)) < 0.01, q_a
 
 
 def test_update_moves_target_by_polyak():
@@ -199,3 +224,17 @@ def test_paper_preset_values():
     assert cfg.updates_per_step == cfg.num_envs  # update-to-data ratio 1
     assert float(cfg.hyperparams().target_entropy) == -3.0
     assert float(paper_preset("sac").hyperparams().target_entropy) == -2.0
+
+
+def test_learning_rate_decays_linearly_to_final_fraction():
+    config = tiny(lr_final_fraction=0.25, total_steps=8 * 12, warmup_steps=32)  # 8 iterations x 2 updates
+    sac, hp, state = probe_state(config, 1.0, 1.0, 0.99)
+    step = jax.jit(sac.update)
+    rates = []
+    for _ in range(17):
+        state, _ = step(state, hp)
+        rates.append(float(state.critic_opt.hyperparams["learning_rate"]))
+    base = config.critic_lr
+    # Update u runs at base * (1 - 0.75 * u / 16); it stays at the final rate afterwards.
+    np.testing.assert_allclose(rates[:3], [base, base * (1 - 0.75 / 16), base * (1 - 1.5 / 16)], rtol=1e-5)
+    np.testing.assert_allclose(rates[-1], 0.25 * base, rtol=1e-5)
