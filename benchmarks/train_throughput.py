@@ -1,5 +1,6 @@
-"""Training throughput of SEAC and SAC per preset: env steps/s, gradient updates/s, compile
-time, and the FLOP rate of an update against this CPU's own 256x256 float32 matmuls.
+"""Training throughput per algorithm and preset: env steps/s, gradient updates/s, compile
+time, and (SAC/SEAC) the FLOP rate of an update against this CPU's own 256x256 float32
+matmuls.
 
 Usage: ``python -m benchmarks.train_throughput [--out results/train_throughput.json]``.
 The update's FLOPs come from XLA's cost analysis of the compiled update; the matmul rate is
@@ -18,7 +19,8 @@ import time
 import jax
 import jax.numpy as jnp
 
-from seac_jax.configs import PRESETS, TrainConfig
+from seac_jax.configs import OFF_POLICY, preset
+from seac_jax.ppo import make_ppo
 from seac_jax.sac import make_sac
 
 
@@ -39,12 +41,14 @@ def matmul_flop_rate(batch: int = 256, width: int = 256, repeats: int = 256, min
     return calls * repeats * 2 * batch * width * width / (time.perf_counter() - t0)
 
 
-def measure(config: TrainConfig, iterations: int, repeats: int) -> dict:
+def measure(config, iterations: int, repeats: int) -> dict:
     """Compile time and steady-state rates of one preset's training chunk."""
-    sac = make_sac(config)
+    off_policy = config.algo in OFF_POLICY
+    algo = make_sac(config) if off_policy else make_ppo(config)
     hp = config.hyperparams()
-    state = jax.jit(sac.warmup, donate_argnums=0)(jax.jit(sac.init)(jax.random.key(0), hp))
-    chunk = jax.jit(sac.train_iterations, static_argnums=2, donate_argnums=0)
+    state = jax.jit(algo.warmup, donate_argnums=0)(jax.jit(algo.init)(jax.random.key(0), hp))
+    chunk = jax.jit(algo.train_iterations, static_argnums=2, donate_argnums=0)
+    updates_before = int(state.updates)
     t0 = time.perf_counter()
     state, _ = chunk(state, hp, iterations)
     jax.block_until_ready(state)
@@ -54,11 +58,14 @@ def measure(config: TrainConfig, iterations: int, repeats: int) -> dict:
         state, _ = chunk(state, hp, iterations)
     jax.block_until_ready(state)
     elapsed = time.perf_counter() - t0
-    env_steps = repeats * iterations * config.num_envs
-    updates = repeats * iterations * config.updates_per_step
-    cost = jax.jit(sac.update).lower(state, hp).compile().cost_analysis()
-    cost = cost[0] if isinstance(cost, list) else cost
-    flops_per_update = float(cost.get("flops", float("nan")))
+    per_iteration = config.num_envs if off_policy else config.rollout_size
+    env_steps = repeats * iterations * per_iteration
+    updates = (int(state.updates) - updates_before) * repeats / (repeats + 1)
+    flops_per_update = float("nan")
+    if off_policy:
+        cost = jax.jit(algo.update).lower(state, hp).compile().cost_analysis()
+        cost = cost[0] if isinstance(cost, list) else cost
+        flops_per_update = float(cost.get("flops", float("nan")))
     return dict(
         compile_s=compile_and_first - elapsed / repeats,
         env_steps_per_s=env_steps / elapsed,
@@ -73,31 +80,36 @@ def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="results/train_throughput.json")
     parser.add_argument("--num-envs", type=int, default=1024)
-    parser.add_argument("--algos", nargs="+", default=["seac", "sac"])
+    parser.add_argument("--algos", nargs="+", default=["seac", "sac", "ppo", "eppo"])
     parser.add_argument("--presets", nargs="+", default=["default", "paper"])
     args = parser.parse_args(argv)
     if args.num_envs <= 0:
         parser.error(f"--num-envs must be positive, got {args.num_envs}")
     for p in args.presets:
-        if p not in PRESETS:
-            parser.error(f"unknown preset {p!r}; choose from {sorted(PRESETS)}")
+        if p not in ("default", "paper"):
+            parser.error(f"unknown preset {p!r}; choose from default, paper")
 
     matmul = matmul_flop_rate()
     print(f"256x256 float32 matmul rate: {matmul / 1e9:.1f} GFLOP/s")
     rows = []
-    for preset in args.presets:
+    for preset_name in args.presets:
         for algo in args.algos:
-            config = PRESETS[preset](algo, num_envs=args.num_envs)
-            # About a second of updates per timed chunk.
-            iterations = max(1, 256 // config.updates_per_step)
-            row = dict(algo=algo, preset=preset, num_envs=args.num_envs, updates_per_step=config.updates_per_step,
-                       **measure(config, iterations, repeats=3))
+            config = preset(preset_name, algo, num_envs=args.num_envs)
+            # About a second or more of work per timed chunk.
+            iterations = max(1, 256 // config.updates_per_step) if algo in OFF_POLICY else 8
+            row = dict(algo=algo, preset=preset_name, num_envs=args.num_envs, **measure(config, iterations, repeats=3))
+            # PPO's update is not costed (NaN in the JSON): only SAC's has a FLOP target.
             row["share_of_matmul_rate"] = row["update_flop_rate"] / matmul
             rows.append(row)
+            flops = ""
+            if algo in OFF_POLICY:
+                flops = (
+                    f"  update {row['flops_per_update'] / 1e9:.3f} GFLOP = {row['update_flop_rate'] / 1e9:.1f} GFLOP/s "
+                    f"({100 * row['share_of_matmul_rate']:.0f}% of matmul)"
+                )
             print(
-                f"{preset:>8} {algo:>5}: {row['env_steps_per_s']:>10.0f} env steps/s  {row['updates_per_s']:>7.1f} updates/s  "
-                f"compile {row['compile_s']:.1f} s  update {row['flops_per_update'] / 1e9:.3f} GFLOP "
-                f"= {row['update_flop_rate'] / 1e9:.1f} GFLOP/s ({100 * row['share_of_matmul_rate']:.0f}% of matmul)"
+                f"{preset_name:>8} {algo:>5}: {row['env_steps_per_s']:>10.0f} env steps/s  {row['updates_per_s']:>7.1f} updates/s  "
+                f"compile {row['compile_s']:.1f} s{flops}"
             )
     result = dict(
         benchmark="train_throughput",

@@ -236,7 +236,7 @@ class PPOConfig(_EnvChoice):
     """Algorithm: ppo (5 Hz) or eppo (elastic: the policy also chooses the duration)."""
     num_envs: int = 1024
     """Environments stepped in parallel (vmapped)."""
-    total_steps: int = 30_000_000
+    total_steps: int = 40_000_000
     """Environment transitions to train for (all envs together)."""
     seed: int = 0
     """Seed of everything random in the run."""
@@ -244,11 +244,11 @@ class PPOConfig(_EnvChoice):
     """Hidden widths of the policy network."""
     critic_widths: tuple[int, ...] = (64, 64)
     """Hidden widths of the value network."""
-    unroll_length: int = 16
+    unroll_length: int = 32
     """Steps per env in one rollout (rollout = num_envs * unroll_length transitions)."""
     epochs: int = 2
     """Passes over each rollout."""
-    minibatches: int = 8
+    minibatches: int = 16
     """Shuffled minibatches per pass."""
     learning_rate: float = 1e-3
     """Adam learning rate of policy and value networks."""
@@ -276,7 +276,7 @@ class PPOConfig(_EnvChoice):
     """Discount each transition by gamma ** (elapsed / reference_duration) (semi-MDP view)."""
     reference_duration: float = FIXED_RATE_DURATION
     """Duration that counts as one discount step with time-aware discounting, s."""
-    eval_every: int = 1_048_576
+    eval_every: int = 2_097_152
     """Evaluate every this many transitions."""
     eval_episodes: int = 1000
     """Fresh tasks per evaluation (deterministic actions, separate env batch and key)."""

@@ -75,6 +75,19 @@ def pre_tanh_log_prob(mean, log_std, pre_tanh):
     return base - jnp.sum(distrax.Tanh().forward_log_det_jacobian(pre_tanh), axis=-1)
 
 
+class _Acted(NamedTuple):
+    """What the rollout scan records per step, before values are computed."""
+
+    obs: jax.Array
+    pre_tanh: jax.Array
+    log_prob: jax.Array
+    next_obs: jax.Array
+    reward: jax.Array
+    terminated: jax.Array
+    done: jax.Array
+    discount: jax.Array
+
+
 class RolloutStep(NamedTuple):
     """What PPO keeps of one vectorised env step."""
 
@@ -188,14 +201,11 @@ def make_ppo(config: PPOConfig) -> PPO:
             pre = mean + jnp.exp(log_std) * jax.random.normal(k_act, mean.shape)
             log_prob = pre_tanh_log_prob(mean, log_std, pre)
             nxt, tr = env_step_batch(env, env_state, jnp.tanh(pre))
-            value = critic.apply(state.value_params, obs_n)
-            next_value = critic.apply(state.value_params, norm(state.obs_stats, tr.next_obs))
-            step = RolloutStep(
+            step = _Acted(
                 obs=env_state.obs,
                 pre_tanh=pre,
                 log_prob=log_prob,
-                value=value,
-                next_value=next_value,
+                next_obs=tr.next_obs,
                 reward=hp.reward_scale * tr.reward,
                 terminated=tr.terminated,
                 done=jnp.maximum(tr.terminated, tr.truncated),
@@ -203,7 +213,20 @@ def make_ppo(config: PPOConfig) -> PPO:
             )
             return (nxt, key), step
 
-        (env_state, key), steps = jax.lax.scan(one_step, (state.env_state, state.key), None, unroll)
+        (env_state, key), acted = jax.lax.scan(one_step, (state.env_state, state.key), None, unroll)
+        # Values of all observations in two large batches, after the scan: much cheaper on
+        # CPU than two small forward passes per step.
+        steps = RolloutStep(
+            obs=acted.obs,
+            pre_tanh=acted.pre_tanh,
+            log_prob=acted.log_prob,
+            value=critic.apply(state.value_params, norm(state.obs_stats, acted.obs)),
+            next_value=critic.apply(state.value_params, norm(state.obs_stats, acted.next_obs)),
+            reward=acted.reward,
+            terminated=acted.terminated,
+            done=acted.done,
+            discount=acted.discount,
+        )
         return state.replace(env_state=env_state, key=key, env_steps=state.env_steps + rollout_size), steps
 
     def loss_fn(params, stats, batch, hp):
@@ -215,9 +238,10 @@ def make_ppo(config: PPOConfig) -> PPO:
         pg = clipped_surrogate_loss(log_prob, batch["log_prob"], adv, hp.clip_eps)
         values = critic.apply(params["value"], obs_n)
         vf = value_loss(values, batch["value"], batch["returns"], hp.value_clip_eps)
-        # The squashed Gaussian has no closed-form entropy: estimate it as -E[log pi] over
-        # the rollout's own samples.
-        entropy = -jnp.mean(log_prob)
+        # The squashed Gaussian has no closed-form entropy; the bonus uses the entropy of
+        # the Gaussian before the squash. (-log pi of the rollout's own samples is not an
+        # entropy: maximising it pushes the policy away from the actions it took.)
+        entropy = jnp.mean(jnp.sum(log_std + 0.5 * jnp.log(2.0 * jnp.pi * jnp.e), axis=-1))
         total = pg + hp.value_coef * vf - hp.entropy_coef * entropy
         log_ratio = log_prob - batch["log_prob"]
         metrics = PPOMetrics(
@@ -283,3 +307,18 @@ def make_ppo(config: PPOConfig) -> PPO:
         return run_episodes(env, lambda obs: policy(state, obs), key, config.eval_episodes)
 
     return PPO(env, init, warmup, train_iterations, evaluate, policy)
+
+
+def make_train(config: PPOConfig) -> Callable[[jax.Array, PPOHyperparams], tuple[PPOState, PPOMetrics]]:
+    """A pure ``train(key, hp) -> (state, metrics per iteration)`` for the whole run.
+
+    ``jax.jit(jax.vmap(make_train(cfg), in_axes=(0, None)))(keys, cfg.hyperparams())``
+    trains one agent per key in a single program.
+    """
+    ppo = make_ppo(config)
+    iterations = max(1, config.total_steps // config.rollout_size)
+
+    def train(key: jax.Array, hp: PPOHyperparams):
+        return ppo.train_iterations(ppo.init(key, hp), hp, iterations)
+
+    return train

@@ -134,3 +134,16 @@ def test_same_seed_same_result_and_no_recompilation(algo):
 def test_minibatches_must_divide_rollout():
     with pytest.raises(ValueError, match="minibatches=3"):
         tiny(minibatches=3).validate()
+
+
+def test_vmap_over_seeds_matches_single_runs():
+    from seac_jax.ppo import make_train
+
+    config = tiny("eppo")
+    hp = config.hyperparams()
+    single, _ = jax.jit(make_train(config))(jax.random.key(5), hp)
+    keys = jnp.stack([jax.random.key(5), jax.random.key(6)])
+    batched, _ = jax.jit(jax.vmap(make_train(config), in_axes=(0, None)))(keys, hp)
+    for x, y in zip(jax.tree.leaves(single.actor_params), jax.tree.leaves(batched.actor_params)):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y[0]), rtol=1e-4, atol=1e-5)
+        assert not np.allclose(np.asarray(y[0]), np.asarray(y[1]))

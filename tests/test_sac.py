@@ -110,7 +110,7 @@ def test_replay_samples_only_filled_slots():
     assert counts.min() > 4096 / 8 * 0.8
 
 
-def probe_state(config, reward, terminated, gamma, chain=False):
+def probe_state(config, reward, terminated, gamma, chain=False, elapsed=0.2):
     """A SAC state whose replay holds only probe transitions.
 
     Plain: one-step transitions (obs -> obs) with the given reward and terminal flag.
@@ -131,7 +131,7 @@ def probe_state(config, reward, terminated, gamma, chain=False):
         obs = jnp.where(is_a[:, None], 0.5, -0.5) * jnp.ones((n, 11))
         next_obs = jnp.full((n, 11), -0.5)
         term = jnp.where(is_a, 0.0, 1.0)
-    probe = Transition(obs, act, jnp.full((n,), reward), next_obs, term, jnp.zeros((n,)), jnp.full((n,), 0.2))
+    probe = Transition(obs, act, jnp.full((n,), reward), next_obs, term, jnp.zeros((n,)), jnp.full((n,), elapsed))
     state = state.replace(replay=replay_add(state.replay, probe))
     return sac, hp, state
 
@@ -163,6 +163,13 @@ def test_probe_q_bootstraps_through_non_terminal_step():
     q_a, q_b = q[first > 0].mean(), q[first < 0].mean()
     assert abs(q_b - 0.1) < 0.01, q_b
     assert abs(q_a - 0.1 * (1 + 0.5)) < 0.01, q_a
+
+
+def test_time_aware_discount_counts_elapsed_time():
+    # A 0.4 s step with reference 0.2 s is discounted by gamma^2: Q(A) = 0.1 (1 + 0.5^2).
+    config = dataclasses.replace(probe_config(), time_aware_discount=True, reference_duration=0.2)
+    q, first = trained_q(*probe_state(config, 1.0, 0.0, 0.5, chain=True, elapsed=0.4), config)
+    assert abs(q[first > 0].mean() - 0.1 * (1 + 0.25)) < 0.01, q[first > 0].mean()
 
 
 def test_update_moves_target_by_polyak():
