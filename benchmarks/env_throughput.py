@@ -15,9 +15,6 @@ Usage: ``python -m benchmarks.env_throughput [--out results/env_throughput.json]
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import time
 from typing import NamedTuple
 
@@ -25,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from benchmarks.results_io import write_result
 from seac_jax.env import EnvParams, PointMassEnv, auto_reset_step
 
 BATCH_SIZES = (1, 16, 256, 1024, 4096, 16384, 65536)
@@ -158,17 +156,9 @@ def main(argv=None) -> dict:
         benchmark="env_throughput",
         substeps=params.substeps,
         steps_per_call=args.steps,
-        jax_version=jax.__version__,
-        devices=[str(d) for d in jax.devices()],
-        cpu_count=os.cpu_count(),
-        machine=platform.machine(),
         rows=rows,
     )
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(result, f, indent=2)
-    print(f"wrote {args.out}")
-    return result
+    return write_result(args.out, result)
 
 
 if __name__ == "__main__":

@@ -11,14 +11,12 @@ preset's hidden layers.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import time
 
 import jax
 import jax.numpy as jnp
 
+from benchmarks.results_io import write_result
 from seac_jax.configs import OFF_POLICY, preset
 from seac_jax.ppo import make_ppo
 from seac_jax.sac import make_sac
@@ -114,16 +112,9 @@ def main(argv=None) -> dict:
     result = dict(
         benchmark="train_throughput",
         matmul_flop_rate=matmul,
-        jax_version=jax.__version__,
-        cpu_count=os.cpu_count(),
-        machine=platform.machine(),
         rows=rows,
     )
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(result, f, indent=2)
-    print(f"wrote {args.out}")
-    return result
+    return write_result(args.out, result)
 
 
 if __name__ == "__main__":
