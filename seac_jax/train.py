@@ -272,11 +272,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     with open(os.path.join(run_dir, "final_eval.json"), "w") as f:
         json.dump(result, f, indent=2)
+    from seac_jax.policy import export
+
+    export(state, os.path.join(run_dir, "policy.npz"), make_algorithm(config).env.params)
     summary = ", ".join(
         f"{k}={v:.4g}" if isinstance(v, float) and math.isfinite(v) else f"{k}={v}" for k, v in result.items()
     )
     print(f"final evaluation ({FINAL_EVAL_EPISODES} fresh tasks): {summary}")
-    print(f"wrote {run_dir}/config.json, metrics.jsonl, final_eval.json")
+    print(f"wrote {run_dir}/config.json, metrics.jsonl, final_eval.json, policy.npz")
     return 0
 
 

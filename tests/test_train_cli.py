@@ -60,6 +60,10 @@ def test_tiny_run_writes_config_metrics_and_final_eval(tmp_path, monkeypatch):
     for key in ("success_rate", "crash_rate", "timeout_rate", "mean_return", "median_control_steps", "mean_task_time", "energy_per_task"):
         assert key in final
     assert final["episodes"] == 16
+    # The run ends with a deployable policy beside its results.
+    from seac_jax.policy import load
+
+    assert load(str(run_dir / "policy.npz")).action_dim == 2
 
 
 def test_no_recompilation_across_chunks():

@@ -1,0 +1,114 @@
+"""Evaluate an exported policy (or a run dir holding one) on fresh tasks.
+
+    python -m seac_jax.evaluate RUN_DIR_OR_POLICY --episodes 1000 --seed S [--json PATH] [--trace K]
+
+Runs deterministic episodes and prints success, crash and time-out rates, mean return,
+mean/median/p90 control steps per task, mean task time, energy per task, decision FLOPs
+and parameter bytes. ``--trace K`` also writes K episode traces (positions, durations and
+forces per step) as JSON beside the results, for plots.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from seac_jax.env import EnvParams, PointMassEnv
+from seac_jax.policy import LoadedPolicy, load
+from seac_jax.rollout import reset_batch, run_episodes, summarize
+
+
+def policy_path(target: str) -> str:
+    """The policy file named, or the policy.npz inside a run dir."""
+    path = os.path.join(target, "policy.npz") if os.path.isdir(target) else target
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"no policy at {path!r}: give a policy .npz or a run dir that holds policy.npz")
+    return path
+
+
+def env_for(policy: LoadedPolicy) -> PointMassEnv:
+    """The env the policy was exported for (its constants and control mode)."""
+    fields = dict(policy.meta["env_params"])
+    return PointMassEnv(EnvParams(**fields), fixed_duration=policy.meta["fixed_duration"])
+
+
+def evaluate_policy(policy: LoadedPolicy, episodes: int, seed: int) -> dict:
+    """Deterministic episodes on fresh tasks drawn from ``seed``; returns the summary."""
+    env = env_for(policy)
+    metrics = jax.jit(lambda key: run_episodes(env, policy.jax_act, key, episodes))(jax.random.key(seed))
+    out = summarize(metrics)
+    out.update(decision_flops=policy.decision_flops, param_bytes=policy.param_bytes, seed=seed)
+    return out
+
+
+def traces(policy: LoadedPolicy, count: int, seed: int) -> list[dict]:
+    """Per-step positions, durations and forces of ``count`` episodes (tasks from ``seed``)."""
+    env = env_for(policy)
+    states = reset_batch(env, jax.random.key(seed), count)
+    max_steps = env.params.max_steps
+
+    def body(s, _):
+        nxt = jax.vmap(env.step)(s, policy.jax_act(s.obs))
+        ps = nxt.pipeline_state
+        return nxt, (ps.pos, ps.last_duration, ps.last_force, nxt.done, s.done)
+
+    _, (pos, dur, force, done, was_done) = jax.jit(lambda s: jax.lax.scan(body, s, None, max_steps))(states)
+    start = np.asarray(states.pipeline_state.pos)
+    goal, obstacle = np.asarray(states.pipeline_state.goal), np.asarray(states.pipeline_state.obstacle)
+    pos, dur, force, done, was_done = map(np.asarray, (pos, dur, force, done, was_done))
+    out = []
+    for i in range(count):
+        live = was_done[:, i] < 0.5  # steps taken before the episode had ended
+        out.append(
+            dict(
+                start=start[i].tolist(),
+                goal=goal[i].tolist(),
+                obstacle=obstacle[i].tolist(),
+                positions=pos[live, i].tolist(),
+                durations=dur[live, i].tolist(),
+                forces=force[live, i].tolist(),
+            )
+        )
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """CLI entry point; returns the exit status."""
+    parser = argparse.ArgumentParser(prog="python -m seac_jax.evaluate", description=__doc__.splitlines()[0])
+    parser.add_argument("target", help="a policy .npz or a run dir holding policy.npz")
+    parser.add_argument("--episodes", type=int, default=1000, help="fresh tasks to run (default 1000)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the tasks")
+    parser.add_argument("--json", default=None, help="also write the results to this JSON file")
+    parser.add_argument("--trace", type=int, default=0, help="write this many episode traces (JSON) for plots")
+    args = parser.parse_args(argv)
+    if args.episodes <= 0:
+        parser.error(f"--episodes={args.episodes} must be a positive integer")
+    if args.trace < 0:
+        parser.error(f"--trace={args.trace} must be >= 0")
+    try:
+        policy = load(policy_path(args.target))
+    except (FileNotFoundError, ValueError, OSError) as err:
+        parser.error(str(err))
+    result = evaluate_policy(policy, args.episodes, args.seed)
+    for key, value in result.items():
+        print(f"{key:>22}: {value:.4g}" if isinstance(value, float) else f"{key:>22}: {value}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(result, f, indent=2)
+    if args.trace:
+        path = (os.path.splitext(args.json)[0] if args.json else "evaluation") + "_traces.json"
+        with open(path, "w") as f:
+            json.dump(traces(policy, args.trace, args.seed), f)
+        print(f"wrote {args.trace} traces to {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
