@@ -3,8 +3,8 @@
 Runs a simple goal-seeking policy (so that tasks finish and auto-reset happens) over
 1 to 65 536 envs and writes a JSON file. Printed side by side in the same run:
 
-* ``exact``: ``PointMassEnv`` with auto-reset: the adaptive piecewise-exact physics,
-  swept crash test and fresh random tasks.
+* ``exact``: ``PointMassEnv`` with ``auto_reset_batch``: the adaptive piecewise-exact
+  physics, swept crash test and fresh random tasks for the envs that finished.
 * ``minimal_jax``: a one-step explicit Euler point mass with the same policy and
   auto-reset, no substeps, no event handling: what the physics costs is the gap.
 * ``minimal_numpy``: the same minimal task vectorised in NumPy.
@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from benchmarks.results_io import write_result
-from seac_jax.env import EnvParams, PointMassEnv, auto_reset_step
+from seac_jax.env import EnvParams, PointMassEnv, auto_reset_batch
 
 BATCH_SIZES = (1, 16, 256, 1024, 4096, 16384, 65536)
 
@@ -55,7 +55,7 @@ def exact_env_runner(num_envs: int, steps: int, params: EnvParams):
 
     def body(states, _):
         actions = jax.vmap(goal_seeking)(states.obs)
-        return jax.vmap(auto_reset_step, in_axes=(None, 0, 0))(env, states, actions), None
+        return auto_reset_batch(env, states, actions), None
 
     # No donation: a fresh state shares one buffer between obs and final_obs.
     run = jax.jit(lambda s: jax.lax.scan(body, s, None, steps)[0])

@@ -610,3 +610,36 @@ def auto_reset_step(env: PointMassEnv, state: State, action: jax.Array) -> State
     info = {**nxt.info, "final_obs": nxt.obs}
     # done is reported for the transition; the state itself is live again.
     return nxt.replace(pipeline_state=new_ps, obs=obs, info=info)
+
+
+def auto_reset_batch(env: PointMassEnv, states: State, actions: jax.Array, max_resets: int | None = None) -> State:
+    """``jax.vmap(auto_reset_step)`` over a batch, drawing fresh tasks only where needed.
+
+    Resetting costs more than a step (rejection sampling draws 36 numbers), and under vmap
+    every env pays for it every step. Here, when at most ``max_resets`` envs (default
+    1/8 of the batch) finished, only those are reset; otherwise all are, as vmap would.
+    The result equals ``jax.vmap(auto_reset_step, in_axes=(None, 0, 0))`` exactly: each
+    finished env's new task comes from its own key either way.
+    """
+    n = states.done.shape[0]
+    m = max(1, n // 8) if max_resets is None else max(1, min(int(max_resets), n))
+    nxt = jax.vmap(env.step)(states.replace(done=jnp.zeros_like(states.done)), actions)
+    finished = nxt.done > 0.5
+    ps: EnvState = nxt.pipeline_state
+
+    def reset_few(_):
+        # Indices of the finished envs; n (out of range) pads the list, and writes to it
+        # are dropped.
+        idx = jnp.nonzero(finished, size=m, fill_value=n)[0]
+        fresh = jax.vmap(env.reset)(jnp.take(ps.key, idx, axis=0, mode="clip"))
+        new_ps = jax.tree.map(lambda a, f: a.at[idx].set(f, mode="drop"), ps, fresh.pipeline_state)
+        return new_ps, nxt.obs.at[idx].set(fresh.obs, mode="drop")
+
+    def reset_all(_):
+        fresh = jax.vmap(env.reset)(ps.key)
+        pick = lambda a, b: jnp.where(jnp.reshape(finished, (n,) + (1,) * (a.ndim - 1)), a, b)  # noqa: E731
+        return jax.tree.map(pick, fresh.pipeline_state, ps), pick(fresh.obs, nxt.obs)
+
+    new_ps, obs = jax.lax.cond(jnp.sum(finished) <= m, reset_few, reset_all, None)
+    info = {**nxt.info, "final_obs": nxt.obs}
+    return nxt.replace(pipeline_state=new_ps, obs=obs, info=info)

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 from brax.envs.base import State
 
 from seac_jax.configs import FIXED_RATE_DURATION, TrainConfig
-from seac_jax.env import EnvParams, PointMassEnv, auto_reset_step
+from seac_jax.env import EnvParams, PointMassEnv, auto_reset_batch
 from seac_jax.types import Transition
 
 # A policy maps a batch of observations (and a key) to a batch of actions in [-1, 1].
@@ -30,7 +30,9 @@ def reset_batch(env: PointMassEnv, key: jax.Array, num_envs: int) -> State:
 
 def env_step_batch(env: PointMassEnv, states: State, actions: jax.Array) -> tuple[State, Transition]:
     """Step every env with auto-reset and return the transitions it produced."""
-    nxt = jax.vmap(auto_reset_step, in_axes=(None, 0, 0))(env, states, actions)
+    # While training, up to half of the envs finish in a step (SEAC tasks take ~2 steps);
+    # up to that many are reset alone, the rest of the batch is not.
+    nxt = auto_reset_batch(env, states, actions, max_resets=states.done.shape[0] // 2)
     truncated = nxt.info["truncation"]
     transition = Transition(
         obs=states.obs,

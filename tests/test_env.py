@@ -10,7 +10,7 @@ from brax.envs.base import Env
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from seac_jax.env import EnvParams, EnvState, PointMassEnv, auto_reset_step, sample_task
+from seac_jax.env import EnvParams, EnvState, PointMassEnv, auto_reset_batch, auto_reset_step, sample_task
 
 P = EnvParams()
 ENV = PointMassEnv()
@@ -284,3 +284,23 @@ def test_no_retracing_on_repeated_calls():
     for i in range(5):
         states = step(states, jnp.full((4, 3), 0.1 * i, jnp.float32))
     assert step._cache_size() == 1
+
+
+@pytest.mark.parametrize("max_resets", [1, 3, 64])
+def test_auto_reset_batch_equals_vmapped_auto_reset(max_resets):
+    # max_resets=1 forces the reset-everything branch whenever two envs finish together,
+    # 64 always takes the reset-only-finished branch: both must equal plain vmap.
+    keys = jax.random.split(jax.random.key(9), 64)
+    states = jax.vmap(ENV.reset)(keys)
+
+    def run(step):
+        def body(s, _):
+            s = step(s, jax.vmap(goal_seeking)(s.obs))
+            return s, s.done.sum()
+        return jax.jit(lambda s: jax.lax.scan(body, s, None, 40))(states)
+
+    plain, dones = run(lambda s, a: jax.vmap(auto_reset_step, in_axes=(None, 0, 0))(ENV, s, a))
+    batched, _ = run(lambda s, a: auto_reset_batch(ENV, s, a, max_resets=max_resets))
+    assert int(dones.sum()) > 0 and int(dones.max()) > 1
+    for x, y in zip(numeric_leaves(plain), numeric_leaves(batched)):
+        np.testing.assert_array_equal(x, y)
