@@ -17,7 +17,6 @@ import sys
 from collections.abc import Sequence
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from seac_jax.env import EnvParams, PointMassEnv

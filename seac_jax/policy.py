@@ -35,7 +35,6 @@ def export(train_state: Any, path: str, env_params: Any = None) -> dict:
     """
     from seac_jax.configs import FIXED_RATE_DURATION
     from seac_jax.env import EnvParams
-    from seac_jax.networks import LOG_STD_MAX, LOG_STD_MIN  # noqa: F401 (documented bounds)
     from seac_jax.normalization import OBS_CLIP
 
     env_params = EnvParams() if env_params is None else env_params
