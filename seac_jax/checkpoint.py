@@ -1,0 +1,209 @@
+"""Checkpoints of a whole training run, with orbax-checkpoint's ``CheckpointManager``.
+
+A checkpoint is one orbax step directory (the step is the env-step count) holding
+
+- ``state``: the train state pytree (every parameter, optimizer state, target network,
+  log alpha, the replay buffer's contents and position, observation statistics, the env
+  states, every RNG key, the counters) and the evaluation key, as stored by
+  ``StandardSave``; typed PRNG keys are stored as their ``uint32`` key data;
+- ``meta``: JSON with the config, the loop position, the metrics logged so far, the
+  layout of every leaf (path, shape, dtype) and a BLAKE2b digest of every stored byte.
+
+orbax writes each step into a temporary directory and renames it when complete, so a save
+that is killed never replaces a good checkpoint; the digest catches what a rename cannot
+(a file truncated or overwritten later). ``RunCheckpointer.restore_latest`` walks back from
+the newest step to the first one that restores and verifies, naming each bad one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import numpy as np
+import orbax.checkpoint as ocp
+
+FORMAT = "seac_jax.checkpoint/1"
+
+
+class IncompatibleCheckpointError(ValueError):
+    """The checkpoint's state has other leaves, shapes or dtypes than the config asks for."""
+
+
+class CorruptCheckpointError(RuntimeError):
+    """A checkpoint that cannot be restored or whose bytes do not match its digest."""
+
+
+def _is_key(x: Any) -> bool:
+    return hasattr(x, "dtype") and jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)
+
+
+def to_host(tree: Any) -> Any:
+    """Host copies of every leaf, typed PRNG keys replaced by their uint32 key data.
+
+    The copies are owned by the caller, so the device buffers may be donated while an
+    asynchronous save is still writing them.
+    """
+    return jax.tree.map(lambda x: np.array(jax.random.key_data(x) if _is_key(x) else x, copy=True), tree)
+
+
+def from_host(tree: Any, template: Any) -> Any:
+    """Device arrays shaped like ``template``; key-data leaves wrapped back into typed keys."""
+
+    def restore(stored, like):
+        if _is_key(like):
+            # The default implementation is the one every key of a run is made with; a
+            # template of another one is refused rather than silently reinterpreted.
+            key = jax.random.wrap_key_data(stored)
+            if key.dtype != like.dtype:
+                raise TypeError(f"key of type {like.dtype} cannot be restored (only {key.dtype})")
+            return key
+        return jax.numpy.asarray(stored, dtype=like.dtype)
+
+    return jax.tree.map(restore, tree, template)
+
+
+def storage_template(template: Any) -> Any:
+    """The abstract stored form of a (possibly abstract) state: keys become key data."""
+
+    def abstract(x):
+        if _is_key(x):
+            return jax.eval_shape(jax.random.key_data, x)
+        return jax.ShapeDtypeStruct(x.shape, x.dtype)
+
+    return jax.tree.map(abstract, template)
+
+
+def layout(tree: Any) -> list[list]:
+    """[path, shape, dtype] of every leaf of a stored (host or abstract) tree."""
+    flat, _ = jax.tree_util.tree_flatten_with_path(tree)
+    return [[jax.tree_util.keystr(p), list(x.shape), str(np.dtype(x.dtype))] for p, x in flat]
+
+
+def digest(host_tree: Any) -> str:
+    """BLAKE2b of every leaf's path, shape, dtype and bytes, in tree order."""
+    h = hashlib.blake2b(digest_size=32)
+    flat, _ = jax.tree_util.tree_flatten_with_path(host_tree)
+    for path, x in flat:
+        x = np.ascontiguousarray(x)
+        h.update(f"{jax.tree_util.keystr(path)}|{x.shape}|{x.dtype}|".encode())
+        h.update(x.reshape(-1).view(np.uint8))
+    return h.hexdigest()
+
+
+def layout_difference(stored: list[list], wanted: list[list], limit: int = 5) -> list[str]:
+    """Human-readable lines for the leaves whose path, shape or dtype differ."""
+    lines = []
+    stored_by_path = {p: (s, d) for p, s, d in stored}
+    wanted_by_path = {p: (s, d) for p, s, d in wanted}
+    for path in sorted(set(stored_by_path) | set(wanted_by_path)):
+        a, b = stored_by_path.get(path), wanted_by_path.get(path)
+        if a != b:
+            show = lambda v: "absent" if v is None else f"{v[1]}{tuple(v[0])}"  # noqa: E731
+            lines.append(f"{path}: checkpoint {show(a)}, config {show(b)}")
+    if len(lines) > limit:
+        lines = lines[:limit] + [f"... and {len(lines) - limit} more"]
+    return lines
+
+
+@dataclasses.dataclass
+class Restored:
+    """A verified checkpoint: the payload with typed keys restored, and its metadata."""
+
+    step: int
+    payload: Any
+    meta: dict
+    path: str
+
+
+class RunCheckpointer:
+    """Saves and restores one run's checkpoints in ``directory`` (keeps the newest ``keep``)."""
+
+    def __init__(self, directory: str, keep: int = 3, asynchronous: bool = True):
+        if not isinstance(keep, int) or keep < 1:
+            raise ValueError(f"keep={keep!r} must be a positive integer")
+        self.directory = os.path.abspath(directory)
+        options = ocp.CheckpointManagerOptions(
+            max_to_keep=keep, enable_async_checkpointing=asynchronous, create=True
+        )
+        self._manager = ocp.CheckpointManager(self.directory, options=options)
+
+    def steps(self) -> list[int]:
+        """Steps of the finalized checkpoints, oldest first (interrupted saves are not listed)."""
+        self._manager.reload()
+        return sorted(self._manager.all_steps())
+
+    def step_path(self, step: int) -> str:
+        """Directory of one step's checkpoint."""
+        return os.path.join(self.directory, str(step))
+
+    def save(self, step: int, payload: Any, meta: dict) -> None:
+        """Start saving ``payload`` (any pytree of arrays) and ``meta`` (JSON) as ``step``.
+
+        The arrays are copied to host memory before this returns; the write itself runs in
+        the background until the next save, ``wait`` or ``close``.
+        """
+        host = to_host(payload)
+        meta = dict(meta, format=FORMAT, step=int(step), layout=layout(host), digest=digest(host))
+        self._manager.save(
+            int(step),
+            args=ocp.args.Composite(state=ocp.args.StandardSave(host), meta=ocp.args.JsonSave(meta)),
+            force=True,
+        )
+
+    def read_meta(self, step: int) -> dict:
+        """The JSON metadata of one step (no arrays are read)."""
+        restored = self._manager.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))
+        return restored.meta
+
+    def restore(self, step: int, template: Any) -> Restored:
+        """Restore one step into the shapes of ``template``; raise if it is incompatible or corrupt."""
+        path = self.step_path(step)
+        wanted = storage_template(template)
+        try:
+            meta = self.read_meta(step)
+        except Exception as err:  # orbax raises many types for unreadable files
+            raise CorruptCheckpointError(f"{path}: metadata unreadable ({type(err).__name__}: {err})") from err
+        if meta.get("format") != FORMAT:
+            raise CorruptCheckpointError(f"{path}: format {meta.get('format')!r}, expected {FORMAT!r}")
+        difference = layout_difference(meta["layout"], layout(wanted))
+        if difference:
+            raise IncompatibleCheckpointError(
+                f"{path} holds a state of another shape:\n  " + "\n  ".join(difference)
+            )
+        try:
+            restored = self._manager.restore(
+                step, args=ocp.args.Composite(state=ocp.args.StandardRestore(wanted))
+            )
+        except Exception as err:
+            raise CorruptCheckpointError(f"{path}: arrays unreadable ({type(err).__name__}: {err})") from err
+        host = jax.tree.map(np.asarray, restored.state)
+        if digest(host) != meta["digest"]:
+            raise CorruptCheckpointError(f"{path}: stored bytes do not match the checkpoint's digest")
+        return Restored(step=step, payload=from_host(host, template), meta=meta, path=path)
+
+    def restore_latest(self, template: Any, report: Callable[[str], None] = print) -> Restored | None:
+        """The newest checkpoint that restores and verifies; ``None`` if there is none.
+
+        Corrupt steps are reported (by path) and skipped; an incompatible one raises
+        ``IncompatibleCheckpointError`` at once (an older step would not fit either).
+        """
+        for step in reversed(self.steps()):
+            try:
+                return self.restore(step, template)
+            except CorruptCheckpointError as err:
+                report(f"warning: corrupt checkpoint skipped: {err}")
+        return None
+
+    def wait(self) -> None:
+        """Block until the background write of the last save has finished."""
+        self._manager.wait_until_finished()
+
+    def close(self) -> None:
+        """Finish pending writes and release the manager."""
+        self._manager.wait_until_finished()
+        self._manager.close()
