@@ -71,6 +71,17 @@ def steps_per_iteration(config: Config) -> int:
     return config.num_envs if config.algo in OFF_POLICY else config.rollout_size
 
 
+def iteration_plan(config: Config) -> tuple[int, int]:
+    """(iterations per chunk between evaluations, total iterations after warm-up)."""
+    per_iter = steps_per_iteration(config)
+    chunk_iters = max(1, config.eval_every // per_iter)
+    warmup_iters = -(-getattr(config, "warmup_steps", 0) // config.num_envs)
+    # Whole chunks only, so every chunk reuses one compiled program (rounded up: a run
+    # trains at least total_steps).
+    total_iters = max(0, -(-(config.total_steps - warmup_iters * config.num_envs) // per_iter))
+    return chunk_iters, -(-total_iters // chunk_iters) * chunk_iters
+
+
 def _field_docs(cls) -> dict[str, str]:
     """Field docstrings of a config dataclass, read from its source, for --help."""
     import ast
@@ -297,6 +308,7 @@ def train(
     keep: int = DEFAULT_KEEP,
     resume: bool = False,
     report: Callable[[str], None] | None = None,
+    overwrite: bool = False,
 ):
     """Train one agent; returns the final train state and the logged metrics.
 
@@ -306,9 +318,14 @@ def train(
     at the first chunk boundary after every ``checkpoint_every`` env steps (0: only at the
     end), at the end, and when SIGINT/SIGTERM stops the run (``TrainingInterrupted``);
     ``None`` saves none. ``resume`` continues from the newest good checkpoint in
-    ``run_dir`` and ends bit-identical to a run never interrupted.
+    ``run_dir`` and ends bit-identical to a run never interrupted. A ``run_dir`` that
+    already holds a run raises FileExistsError unless ``resume`` or ``overwrite``.
     """
     config.validate()
+    if run_dir is not None and not resume and holds_run(run_dir):
+        if not overwrite:
+            raise FileExistsError(f"{run_dir} already holds a run; pass resume=True or overwrite=True")
+        clear_run(run_dir)
     if checkpoint_every is not None and (not isinstance(checkpoint_every, int) or checkpoint_every < 0):
         raise ValueError(f"checkpoint_every={checkpoint_every!r} must be an integer >= 0 or None")
     report = report or (lambda text: print(text, file=sys.stderr))
@@ -316,12 +333,7 @@ def train(
     algo = make_algorithm(config)
     hp = config.hyperparams()
     per_iter = steps_per_iteration(config)
-    chunk_iters = max(1, config.eval_every // per_iter)
-    warmup_iters = -(-getattr(config, "warmup_steps", 0) // config.num_envs)
-    # Whole chunks only, so every chunk reuses one compiled program (rounded up: a run
-    # trains at least total_steps).
-    total_iters = max(0, -(-(config.total_steps - warmup_iters * config.num_envs) // per_iter))
-    total_iters = -(-total_iters // chunk_iters) * chunk_iters
+    chunk_iters, total_iters = iteration_plan(config)
 
     init = jax.jit(algo.init)
     warmup = jax.jit(algo.warmup, donate_argnums=0)
@@ -535,17 +547,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(str(err))  # exits with status 2, before any compilation
     if not args.resume:
         run_dir = args.run_dir or os.path.join("runs", f"{config.algo}-{config.seed}")
-        if holds_run(run_dir):
-            if not args.overwrite:
-                parser.error(
-                    f"{run_dir} already holds a run; pass --resume to continue it, --overwrite to "
-                    "replace it, or another --run-dir"
-                )
-            clear_run(run_dir)
+        if holds_run(run_dir) and not args.overwrite:
+            parser.error(
+                f"{run_dir} already holds a run; pass --resume to continue it, --overwrite to "
+                "replace it, or another --run-dir"
+            )
     try:
         state, history = train(
             config, run_dir=run_dir, progress=not args.no_progress,
             checkpoint_every=args.checkpoint_every, keep=args.keep, resume=args.resume,
+            overwrite=args.overwrite,
         )
     except IncompatibleCheckpointError as err:
         print(f"error: cannot resume {run_dir}: {err}", file=sys.stderr)

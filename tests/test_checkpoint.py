@@ -97,19 +97,22 @@ def test_async_save_does_not_see_later_donation(tmp_path):
 
 
 def _corrupt(step_dir, how):
+    # Orbax may keep a process-level copy of the data beside the merged one (which one a
+    # restore reads depends on timing), so every data file is damaged.
     files = [os.path.join(d, f) for d, _, fs in os.walk(os.path.join(step_dir, "state")) for f in fs]
     data = [f for f in files if os.sep + "d" + os.sep in f]
-    target = max(data, key=os.path.getsize)
-    if how == "truncate":
-        with open(target, "r+b") as f:
-            f.truncate(os.path.getsize(target) // 2)
-    elif how == "flip":
-        with open(target, "r+b") as f:
-            f.seek(os.path.getsize(target) // 2)
-            byte = f.read(1)
-            f.seek(-1, os.SEEK_CUR)
-            f.write(bytes([byte[0] ^ 0xFF]))
-    else:
+    assert data, files
+    for target in data:
+        if how == "truncate":
+            with open(target, "r+b") as f:
+                f.truncate(os.path.getsize(target) // 2)
+        elif how == "flip":
+            with open(target, "r+b") as f:
+                f.seek(os.path.getsize(target) // 2)
+                byte = f.read(1)
+                f.seek(-1, os.SEEK_CUR)
+                f.write(bytes([byte[0] ^ 0xFF]))
+    if how == "meta":
         with open(os.path.join(step_dir, "meta", "metadata"), "w") as f:
             f.write("{not json")
 
@@ -281,6 +284,10 @@ def test_a_run_dir_holding_a_run_is_not_overwritten(uninterrupted, tmp_path, cap
     assert _snapshot(run_dir) == before
     with pytest.raises(SystemExit):
         train_module.main([*LONG, "--run-dir", run_dir, "--resume", "--overwrite"])
+    monkeypatch.undo()  # the real train() now: the Python API refuses too
+    with pytest.raises(FileExistsError, match="already holds a run"):
+        train_module.train(preset("default", "seac", num_envs=8), run_dir=run_dir)
+    assert _snapshot(run_dir) == before
 
 
 def test_overwrite_replaces_the_run(uninterrupted, tmp_path, monkeypatch):
