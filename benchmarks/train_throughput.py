@@ -22,6 +22,14 @@ from seac_jax.ppo import make_ppo
 from seac_jax.sac import make_sac
 
 
+def tiny_overrides(algo: str) -> dict:
+    """Small networks and buffers for a smoke run of this benchmark."""
+    small = dict(actor_widths=(8,), critic_widths=(8,), substeps=2)
+    if algo in OFF_POLICY:
+        return small | dict(batch_size=8, buffer_size=64, warmup_steps=8, updates_per_step=2)
+    return small | dict(unroll_length=4, minibatches=2)
+
+
 def matmul_flop_rate(batch: int = 256, width: int = 256, repeats: int = 256, min_seconds: float = 2.0) -> float:
     """FLOP/s of chained float32 (batch x width) @ (width x width) matmuls, jitted."""
     w = jax.random.normal(jax.random.key(0), (width, width), jnp.float32) / jnp.sqrt(width)
@@ -80,6 +88,7 @@ def main(argv=None) -> dict:
     parser.add_argument("--num-envs", type=int, default=1024)
     parser.add_argument("--algos", nargs="+", default=["seac", "sac", "ppo", "eppo"])
     parser.add_argument("--presets", nargs="+", default=["default", "paper"])
+    parser.add_argument("--tiny", action="store_true", help="tiny networks and buffers, short timings (smoke test)")
     args = parser.parse_args(argv)
     if args.num_envs <= 0:
         parser.error(f"--num-envs must be positive, got {args.num_envs}")
@@ -87,12 +96,12 @@ def main(argv=None) -> dict:
         if p not in ("default", "paper"):
             parser.error(f"unknown preset {p!r}; choose from default, paper")
 
-    matmul = matmul_flop_rate()
+    matmul = matmul_flop_rate(min_seconds=0.2 if args.tiny else 2.0)
     print(f"256x256 float32 matmul rate: {matmul / 1e9:.1f} GFLOP/s")
     rows = []
     for preset_name in args.presets:
         for algo in args.algos:
-            config = preset(preset_name, algo, num_envs=args.num_envs)
+            config = preset(preset_name, algo, num_envs=args.num_envs, **(tiny_overrides(algo) if args.tiny else {}))
             # About a second or more of work per timed chunk.
             iterations = max(1, 256 // config.updates_per_step) if algo in OFF_POLICY else 8
             row = dict(algo=algo, preset=preset_name, num_envs=args.num_envs, **measure(config, iterations, repeats=3))

@@ -1,0 +1,105 @@
+"""python -m benchmarks.report end to end on a tiny budget: every figure and table entry is
+produced and finite, and --from-json redraws the same report without training."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+
+import pytest
+
+from benchmarks import report
+
+# About three minutes (every trainer compiles once): run by .ci/run after the default tests.
+pytestmark = pytest.mark.slow
+
+FIGURES = ("return.png", "task_time.png", "control_rate.png", "control_steps.png", "results_table.png")
+
+
+@pytest.fixture(scope="module")
+def tiny_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    assert report.main(["--tiny", "--seeds", "1", "--out", str(out)]) == 0
+    return out
+
+
+def _tables(markdown: str) -> list[list[list[str]]]:
+    """Every markdown table as rows of cells (header and separator rows dropped)."""
+    tables, current = [], []
+    for line in markdown.splitlines() + [""]:
+        if line.startswith("|"):
+            current.append([c.strip() for c in line.strip("|").split("|")])
+        elif current:
+            tables.append([row for row in current[2:]])
+            current = []
+    return tables
+
+
+def test_every_figure_is_written_and_shown(tiny_report):
+    markdown = (tiny_report / "report.md").read_text()
+    for name in FIGURES:
+        data = (tiny_report / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, name
+        assert f"]({name})" in markdown, name
+
+
+def test_every_table_entry_is_produced_and_finite(tiny_report):
+    data = json.loads((tiny_report / "report.json").read_text())
+    rows = report.main_table(data)
+    assert [r["algo"] for r in rows] == list(report.ALGOS)
+    for row in rows:
+        for key, value in row.items():
+            if key.startswith("paper") or key == "algo":
+                continue
+            assert isinstance(value, (int, float)) and math.isfinite(value), (row["algo"], key, value)
+    for name, peer in data["peers"].items():
+        assert peer["curve"] and peer["env_steps_per_s"] > 0 and peer["updates_per_s"] > 0, name
+    assert data["python_loop"]["env_steps_per_s"] > 0 and data["python_loop"]["updates_per_s"] > 0
+    assert data["throughput"]["env"]["rows"] and data["throughput"]["train"]["rows"]
+
+    tables = _tables((tiny_report / "report.md").read_text())
+    # results, time to solve, peers, env throughput, train throughput
+    assert len(tables) == 5, [len(t) for t in tables]
+    results, time_to_solve, peer_rows, env_rows, train_rows = tables
+    assert len(results) == 14 and all(len(r) == 5 for r in results)
+    assert len(time_to_solve) == 8 and len(peer_rows) == 5
+    for table in tables:
+        for row in table:
+            for cell in row:
+                assert cell and not re.search(r"\bnan\b|\binf\b", cell, re.I), row
+    # Measured entries (not "never reached" times, not the paper's blanks) are numbers.
+    for row in results:
+        for cell in row[1:]:
+            assert re.match(r"^-?[\d,.]+(e[+-]\d+)?", cell), row
+    for row in env_rows + train_rows:
+        assert all(cell != "-" for cell in row[:3]), row
+
+
+def test_from_json_redraws_the_same_report(tiny_report, tmp_path):
+    assert report.main(["--from-json", str(tiny_report / "report.json"), "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "report.md").read_text() == (tiny_report / "report.md").read_text()
+    for name in FIGURES:
+        assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_resume_goes_on_from_the_finished_stages(tiny_report, tmp_path, monkeypatch):
+    data = json.loads((tiny_report / "report.json").read_text())
+    done = {k: data[k] for k in ("settings", "machine", "paper", "algorithms", "peers")}
+    (tmp_path / "partial.json").write_text(json.dumps({**done, "done": "peers", "elapsed_s": 100.0}))
+
+    def must_not_run(*args, **kwargs):
+        raise AssertionError("a finished stage ran again")
+
+    monkeypatch.setattr(report, "run_algorithm", must_not_run)
+    monkeypatch.setattr(report.peers, "brax_trainers", must_not_run)
+    # Other flags than the killed run's are refused, naming what changed; nothing is lost.
+    with pytest.raises(SystemExit, match="seeds: \\[0\\] -> \\[0, 1\\]"):
+        report.main(["--tiny", "--seeds", "2", "--out", str(tmp_path), "--resume"])
+    assert (tmp_path / "partial.json").exists()
+    assert report.main(["--tiny", "--seeds", "1", "--out", str(tmp_path), "--resume"]) == 0
+    resumed = json.loads((tmp_path / "report.json").read_text())
+    assert resumed["algorithms"] == data["algorithms"] and resumed["peers"] == data["peers"]
+    assert resumed["total_wall_s"] > 100.0 and resumed["settings"]["resumed_after"] == "peers"
+    assert "resumed after the stage 'peers'" in (tmp_path / "report.md").read_text()
+    assert not (tmp_path / "partial.json").exists()
