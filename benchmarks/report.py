@@ -252,16 +252,30 @@ def _markdown(headers: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines)
 
 
+def _eval_timing(curve: list[dict]) -> tuple[float | None, float | None]:
+    """(wall time of the first evaluation, median seconds between evaluations)."""
+    times = [p["wall_time"] for p in curve]
+    if not times:
+        return None, None
+    return times[0], (float(np.median(np.diff(times))) if len(times) > 1 else None)
+
+
 def _time_to_table(data: dict) -> str:
     rows = []
     for algo, run in data["algorithms"].items():
+        seed0 = next((p["wall_time"] for p in run["curve"] if np.atleast_1d(p["success_rate"])[0] >= 0.95), None)
+        first, interval = _eval_timing(run["curve"])
         rows.append([f"ours: {LABELS[algo]}"] + [_fmt(run["time_to"].get(str(lv)), 3, " s") for lv in SUCCESS_LEVELS]
-                    + [_fmt(run["train_wall_s"], 3, " s")])
+                    + [_fmt(seed0, 3, " s"), _fmt(first, 3, " s"), _fmt(interval, 2, " s"),
+                       _fmt(run["train_wall_s"], 3, " s")])
     for name, run in data["peers"].items():
         cells = [_fmt(peer_time_to(run, lv), 3, " s") for lv in SUCCESS_LEVELS]
+        first, interval = _eval_timing(run["curve"])
         suffix = " (budget)" if run["stopped_by_budget"] else ""
-        rows.append([name.replace("_", " ")] + cells + [_fmt(run["wall_s"], 3, " s") + suffix])
-    return _markdown(["trainer", "to 90% success", "to 95% success", "wall time of the run"], rows)
+        rows.append([name.replace("_", " ")] + cells + [cells[-1], _fmt(first, 3, " s"), _fmt(interval, 2, " s"),
+                                                       _fmt(run["wall_s"], 3, " s") + suffix])
+    return _markdown(["trainer", "to 90% success", "to 95% success", "seed 0 to 95%", "first evaluation",
+                      "between evaluations", "wall time of the run"], rows)
 
 
 def peer_time_to(run: dict, level: float) -> float | None:
@@ -402,8 +416,12 @@ exported policy on one observation, times the mean control steps.
 
 ## Time to solve: wall-clock seconds from start until the evaluation success first reached 90% / 95%
 
-Ours: mean success over the seeds (all seeds train together, so this is the time for all of them).
+Ours: mean success over the seeds (all seeds train together, so this is the time for all of them);
+"seed 0 to 95%" is seed 0's own evaluation, the one to compare with Brax's single seed.
 Brax: one seed, its own evaluator (deterministic, {'16' if s['tiny'] else '1000'} envs, always 500 steps).
+A time can only be as fine as the evaluations: the first one comes after compilation and one
+chunk of training, the next ones at the interval shown (ours evaluate every `eval_every` env
+steps of the preset, Brax a fixed number of times per run).
 
 {_time_to_table(data)}
 

@@ -37,37 +37,45 @@ def _save(fig, out_dir: str, name: str) -> str:
 
 
 def _learning(data: dict, out_dir: str, metric: str, ylabel: str, name: str, log_y: bool) -> str:
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+    window = (80.0, 100.0) if metric == "mean_return" else (0.8, 1.6)
+    lines = []  # (x, mean, lo, hi, color, style, label, band)
+    for algo, run in data["algorithms"].items():
+        x, mean, lo, hi = _curve(run, metric)
+        lines.append((x, mean, lo, hi, COLORS[algo], "-", f"{LABELS[algo]} (ours, {len(run['seeds'])} seeds)", True))
+    for peer, run in data.get("peers", {}).items():
+        algo, label = PEER_STYLE[peer]
+        x, mean, lo, hi = _curve(run, metric)
+        lines.append((x, mean, lo, hi, COLORS[algo], "--", label, False))
+    # A log x axis cannot show step 0 (Brax evaluates before training): those points are left
+    # out, and each panel starts just before its first drawn point.
+    lines = [(x[x > 0], m[x > 0], lo[x > 0], hi[x > 0], *rest) for x, m, lo, hi, *rest in lines if x.size]
+    lines = [line for line in lines if line[0].size and np.isfinite(line[1]).any()]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.4))
     for ax, zoom in zip(axes, (False, True)):
-        for algo, run in data["algorithms"].items():
-            x, mean, lo, hi = _curve(run, metric)
-            if x.size == 0:
-                continue
-            ax.plot(x, mean, color=COLORS[algo], label=f"{LABELS[algo]} (ours, {len(run['seeds'])} seeds)", lw=2)
-            ax.fill_between(x, lo, hi, color=COLORS[algo], alpha=0.2, lw=0)
-        for peer, run in data.get("peers", {}).items():
-            algo, label = PEER_STYLE[peer]
-            x, mean, _, _ = _curve(run, metric)
-            if x.size and np.isfinite(mean).any():
-                ax.plot(np.maximum(x, 1), mean, color=COLORS[algo], ls="--", lw=1.2, label=label)
+        firsts = []
+        for x, mean, lo, hi, color, style, label, band in lines:
+            ax.plot(x, mean, color=color, ls=style, lw=2 if band else 1.2, label=label)
+            if band:
+                ax.fill_between(x, lo, hi, color=color, alpha=0.2, lw=0)
+            inside = (mean >= window[0]) & (mean <= window[1]) if zoom else np.ones(x.size, bool)
+            if inside.any():
+                firsts.append(x[inside][0])
         ax.set_xscale("log")
+        if firsts:
+            ax.set_xlim(left=0.6 * min(firsts))
         ax.set_xlabel("env steps (per seed)")
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3, which="both")
-        if log_y:
-            ax.set_yscale("log")
         if zoom:
-            if metric == "mean_return":
-                ax.set_ylim(80, 100)
-                ax.set_title("zoom: converged returns")
-            else:
-                ax.set_ylim(0.8, 1.6)
-                ax.set_yscale("linear")
-                ax.set_title("zoom: converged task times")
+            ax.set_ylim(*window)
+            ax.set_title(f"zoom on the converged {ylabel.split('(')[0].replace('average ', '').strip()}s")
         else:
-            ax.set_title(f"{ylabel} vs env steps (band: min-max over seeds; dashed: Brax, 1 seed)")
+            ax.set_title("all evaluations")
             if metric == "mean_return":
                 ax.set_yscale("symlog", linthresh=100)
+            elif log_y:
+                ax.set_yscale("log")
+    fig.suptitle(f"{ylabel} vs env steps (band: min-max over seeds; dashed: Brax's trainers, 1 seed)")
     axes[0].legend(fontsize=8, loc="lower right" if metric == "mean_return" else "upper right")
     return _save(fig, out_dir, name)
 
@@ -122,12 +130,14 @@ def _control_steps(data: dict, out_dir: str) -> str:
         ax.scatter(k + rng.uniform(-0.18, 0.18, shown.size), shown + rng.uniform(-0.12, 0.12, shown.size),
                    s=9, alpha=0.45, color=COLORS[algo])
         ax.text(k, -0.08, f"median {np.median(steps):.0f}, mean {steps.mean():.2f}"
-                + (f"\n{hidden[-1]} tasks > {STEPS_SHOWN} not drawn" if hidden[-1] else ""),
+                + (f"\n{hidden[-1]} task{'s' if hidden[-1] > 1 else ''} > {STEPS_SHOWN} not drawn (max {steps.max():.0f})"
+                   if hidden[-1] else ""),
                 ha="center", va="top", fontsize=8, transform=ax.get_xaxis_transform())
     ax.set_xticks(range(len(names)), names)
     ax.set_ylabel("control steps per task (= energy, paper's count)")
     n_seeds = len(next(iter(data["algorithms"].values()))["seeds"])
-    ax.set_title(f"Control steps over the same 100 tasks ({n_seeds} seed(s) pooled; jittered points)")
+    pooled = f"{n_seeds} seeds pooled" if n_seeds > 1 else "1 seed"
+    ax.set_title(f"Control steps over the same 100 tasks ({pooled}; jittered points; 500 = time-out)")
     ax.grid(alpha=0.3, axis="y")
     ax.set_ylim(0, None)
     fig.subplots_adjust(bottom=0.2)
@@ -148,7 +158,7 @@ def _table(data: dict, out_dir: str) -> str:
         ("median / mean control steps (paper median)",
          lambda r: f"{r['median_control_steps']:.0f} / {r['mean_control_steps']:.2f} ({r['paper_median_steps'] if r['paper_median_steps'] is not None else '-'})"),
         ("mean task time", lambda r: f"{r['mean_task_time']:.3f} s"),
-        ("model bytes (paper KB)", lambda r: f"{r['model_bytes']:,} ({r['paper_model_kb'] if r['paper_model_kb'] else '-'})"),
+        ("policy file bytes (paper: (256, 256) model, KB)", lambda r: f"{r['model_bytes']:,} ({r['paper_model_kb'] if r['paper_model_kb'] else '-'})"),
         ("decision FLOPs", lambda r: f"{r['decision_flops']:,}"),
         ("train wall time", lambda r: f"{r['train_wall_s']:.0f} s"),
     ]
