@@ -11,7 +11,7 @@ import pytest
 
 from benchmarks import report
 
-# About three minutes (every trainer compiles once): run by .ci/run after the default tests.
+# About four minutes (every trainer compiles once): run by .ci/run after the default tests.
 pytestmark = pytest.mark.slow
 
 FIGURES = ("return.png", "task_time.png", "control_rate.png", "control_steps.png", "results_table.png")
