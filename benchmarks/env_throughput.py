@@ -3,10 +3,11 @@
 Runs a simple goal-seeking policy (so that tasks finish and auto-reset happens) over
 1 to 65 536 envs and writes a JSON file. Printed side by side in the same run:
 
-* ``exact``: ``PointMassEnv`` with ``auto_reset_batch``: the adaptive piecewise-exact
-  physics, swept crash test and fresh random tasks for the envs that finished.
-* ``minimal_jax``: a one-step explicit Euler point mass with the same policy and
-  auto-reset, no substeps, no event handling: what the physics costs is the gap.
+* ``exact``: ``PointMassEnv`` with ``auto_reset_batch``: the exact phase physics, swept
+  crash test and fresh random tasks (spawn rules) for the envs that finished.
+* ``minimal_jax``: the task with one explicit Euler step per action (friction, speed
+  limit, walls, end-point crash and goal tests, reward, observation, time limit, fresh
+  uniform tasks), no event solving: what exact physics costs is the gap.
 * ``minimal_numpy``: the same minimal task vectorised in NumPy.
 
 Usage: ``python -m benchmarks.env_throughput [--out results/env_throughput.json]``.
@@ -64,58 +65,113 @@ def exact_env_runner(num_envs: int, steps: int, params: EnvParams):
 
 
 class MinimalState(NamedTuple):
-    """Minimal task: one Euler step per action, no events but reaching the goal."""
+    """The task with one explicit Euler step per action: what a minimal version computes."""
 
     pos: jax.Array
     vel: jax.Array
     goal: jax.Array
+    obstacle: jax.Array
+    steps: jax.Array
+    obs: jax.Array
+    reward: jax.Array
+    done: jax.Array
     key: jax.Array
 
 
+# The task's constants (EnvParams defaults), written out for the minimal versions.
+_MASS, _FRICTION_ACC, _FORCE, _VMAX, _RADIUS, _MAX_STEPS = 20.0, 0.18 * 9.80665, 100.0, 2.0, 0.05, 500
+
+
+def _minimal_obs(xp, pos, obstacle, goal, vel, duration, force):
+    return xp.concatenate([pos, obstacle, goal, vel / _VMAX, duration[:, None], force / _FORCE], axis=1)
+
+
 def minimal_jax_runner(num_envs: int, steps: int):
-    """A one-step JAX point mass with goal-seeking control and batch-level resets."""
-    dt, accel_per_unit, friction_accel = 0.2, 5.0, 1.765
+    """The task in JAX with one Euler step per action: friction against the velocity, the
+    speed-magnitude limit, walls (clip), end-point crash and goal tests, the reward, the
+    11-number observation, the time limit and fresh uniform tasks on reset; no event
+    solving, no swept tests, no spawn rules. Vectorised by hand over the batch."""
 
     def step(s: MinimalState, _):
         to_goal = s.goal - s.pos
-        accel = jnp.clip(3.0 * to_goal, -1.0, 1.0) * accel_per_unit - friction_accel * jnp.sign(s.vel)
-        vel = jnp.clip(s.vel + accel * dt, -2.0, 2.0)
-        pos = jnp.clip(s.pos + vel * dt, -1.0, 1.0)
-        done = jnp.sum((pos - s.goal) ** 2, axis=-1, keepdims=True) < 0.05**2
+        force = jnp.clip(3.0 * to_goal, -1.0, 1.0) * _FORCE
+        duration = jnp.full(s.pos.shape[:1], 0.01 + 0.5 * (1.0 - 0.6) * 0.99)
+        dt = duration[:, None]
+        speed = jnp.sqrt(jnp.sum(s.vel**2, axis=1, keepdims=True))
+        friction = _FRICTION_ACC * s.vel / jnp.maximum(speed, 1e-9)
+        vel = s.vel + (force / _MASS - friction) * dt
+        vel = vel * jnp.minimum(1.0, _VMAX / jnp.maximum(jnp.sqrt(jnp.sum(vel**2, axis=1, keepdims=True)), 1e-9))
+        pos = s.pos + vel * dt
+        vel = jnp.where(jnp.abs(pos) >= 1.0, 0.0, vel)
+        pos = jnp.clip(pos, -1.0, 1.0)
+        crashed = jnp.sum((pos - s.obstacle) ** 2, axis=1) <= _RADIUS**2
+        reached = (jnp.sum((pos - s.goal) ** 2, axis=1) <= _RADIUS**2) & ~crashed
+        n_steps = s.steps + 1
+        distance = jnp.sqrt(jnp.sum((pos - s.goal) ** 2, axis=1))
+        reward = jnp.where(reached, 100.0, jnp.where(crashed, -100.0, -distance)) - 1.0 - duration
+        done = reached | crashed | (n_steps >= _MAX_STEPS)
         key, sub = jax.random.split(s.key)
-        fresh = jax.random.uniform(sub, (2,) + pos.shape, minval=-1.0, maxval=1.0)
-        return MinimalState(
-            jnp.where(done, fresh[0], pos), jnp.where(done, 0.0, vel), jnp.where(done, fresh[1], s.goal), key
-        ), None
+        fresh = jax.random.uniform(sub, (3,) + pos.shape, minval=-1.0, maxval=1.0)
+        d = done[:, None]
+        pos = jnp.where(d, fresh[0], pos)
+        vel = jnp.where(d, 0.0, vel)
+        goal = jnp.where(d, fresh[1], s.goal)
+        obstacle = jnp.where(d, fresh[2], s.obstacle)
+        n_steps = jnp.where(done, 0, n_steps)
+        obs = _minimal_obs(jnp, pos, obstacle, goal, vel, duration, force)
+        return MinimalState(pos, vel, goal, obstacle, n_steps, obs, reward, done, key), None
 
     run = jax.jit(lambda s: jax.lax.scan(step, s, None, steps)[0], donate_argnums=0)
-    k1, k2 = jax.random.split(jax.random.key(1))
+    k1, k2, k3 = jax.random.split(jax.random.key(1), 3)
+    pos = jax.random.uniform(k1, (num_envs, 2), minval=-1, maxval=1)
     state = MinimalState(
-        jax.random.uniform(k1, (num_envs, 2), minval=-1, maxval=1),
+        pos,
         jnp.zeros((num_envs, 2)),
         jax.random.uniform(k2, (num_envs, 2), minval=-1, maxval=1),
+        jax.random.uniform(k3, (num_envs, 2), minval=-1, maxval=1),
+        jnp.zeros((num_envs,), jnp.int32),
+        jnp.zeros((num_envs, 11)),
+        jnp.zeros((num_envs,)),
+        jnp.zeros((num_envs,), bool),
         jax.random.key(2),
     )
     return run, state
 
 
 def minimal_numpy_steps_per_s(num_envs: int, min_seconds: float) -> float:
-    """The minimal task vectorised in NumPy, one step at a time."""
+    """The same minimal task in NumPy (float32), fresh tasks drawn only for finished envs."""
     rng = np.random.default_rng(0)
-    pos = rng.uniform(-1, 1, (num_envs, 2)).astype(np.float32)
-    goal = rng.uniform(-1, 1, (num_envs, 2)).astype(np.float32)
+    f32 = np.float32
+    pos = rng.uniform(-1, 1, (num_envs, 2)).astype(f32)
+    goal = rng.uniform(-1, 1, (num_envs, 2)).astype(f32)
+    obstacle = rng.uniform(-1, 1, (num_envs, 2)).astype(f32)
     vel = np.zeros_like(pos)
+    n_steps = np.zeros(num_envs, np.int32)
+    duration = np.full(num_envs, 0.01 + 0.5 * (1.0 - 0.6) * 0.99, f32)
+    dt = duration[:, None]
     steps, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < min_seconds:
         for _ in range(10):
-            accel = np.clip(3.0 * (goal - pos), -1.0, 1.0) * 5.0 - 1.765 * np.sign(vel)
-            vel = np.clip(vel + accel * 0.2, -2.0, 2.0)
-            pos = np.clip(pos + vel * 0.2, -1.0, 1.0)
-            done = np.sum((pos - goal) ** 2, axis=-1, keepdims=True) < 0.05**2
-            fresh = rng.uniform(-1, 1, (2,) + pos.shape).astype(np.float32)
-            pos = np.where(done, fresh[0], pos)
-            goal = np.where(done, fresh[1], goal)
-            vel = np.where(done, 0.0, vel)
+            force = np.clip(3.0 * (goal - pos), -1.0, 1.0) * f32(_FORCE)
+            speed = np.sqrt(np.sum(vel**2, axis=1, keepdims=True))
+            vel = vel + (force / f32(_MASS) - f32(_FRICTION_ACC) * vel / np.maximum(speed, f32(1e-9))) * dt
+            vel = vel * np.minimum(f32(1.0), f32(_VMAX) / np.maximum(np.sqrt(np.sum(vel**2, axis=1, keepdims=True)), f32(1e-9)))
+            pos = pos + vel * dt
+            vel[np.abs(pos) >= 1.0] = 0.0
+            np.clip(pos, -1.0, 1.0, out=pos)
+            crashed = np.sum((pos - obstacle) ** 2, axis=1) <= _RADIUS**2
+            reached = (np.sum((pos - goal) ** 2, axis=1) <= _RADIUS**2) & ~crashed
+            n_steps += 1
+            distance = np.sqrt(np.sum((pos - goal) ** 2, axis=1))
+            reward = np.where(reached, f32(100.0), np.where(crashed, f32(-100.0), -distance)) - f32(1.0) - duration  # noqa: F841
+            done = reached | crashed | (n_steps >= _MAX_STEPS)
+            idx = np.nonzero(done)[0]
+            if idx.size:
+                fresh = rng.uniform(-1, 1, (3, idx.size, 2)).astype(f32)
+                pos[idx], goal[idx], obstacle[idx] = fresh[0], fresh[1], fresh[2]
+                vel[idx] = 0.0
+                n_steps[idx] = 0
+            obs = _minimal_obs(np, pos, obstacle, goal, vel, duration, force)  # noqa: F841
             steps += 1
     return steps * num_envs / (time.perf_counter() - t0)
 

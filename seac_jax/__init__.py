@@ -11,6 +11,7 @@ from seac_jax.env import (
     sample_task,
     simulate_action,
     simulate_step,
+    simulate_step_batch,
 )
 
 __all__ = [
@@ -24,4 +25,5 @@ __all__ = [
     "sample_task",
     "simulate_action",
     "simulate_step",
+    "simulate_step_batch",
 ]

@@ -138,8 +138,8 @@ class TrainConfig(_EnvChoice):
     """Evaluate every this many transitions."""
     eval_episodes: int = 1000
     """Fresh tasks per evaluation (deterministic actions, separate env batch and key)."""
-    substeps: int = 16
-    """Integration pieces per control step of the env (see EnvParams.substeps)."""
+    substeps: int = 5
+    """Most exactly solved phases per control step of the env (see EnvParams.substeps)."""
 
     @property
     def capacity(self) -> int:
@@ -280,8 +280,8 @@ class PPOConfig(_EnvChoice):
     """Evaluate every this many transitions."""
     eval_episodes: int = 1000
     """Fresh tasks per evaluation (deterministic actions, separate env batch and key)."""
-    substeps: int = 16
-    """Integration pieces per control step of the env (see EnvParams.substeps)."""
+    substeps: int = 5
+    """Most exactly solved phases per control step of the env (see EnvParams.substeps)."""
 
     @property
     def rollout_size(self) -> int:

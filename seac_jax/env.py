@@ -16,12 +16,13 @@ Physics, done correctly (the authors' code gets each of these wrong, see
 * A crash is decided on the swept path: a fast step through the obstacle ends where
   the path first touches it.
 
-Integration: each control step is split into ``substeps`` equal pieces. Within a
-piece the friction direction is frozen at a predicted mid-piece heading and the
-motion along that heading is solved in closed form, events included (stop, reversal,
-saturation at the speed limit, wall contact). Straight-line (1-D) motion is therefore
-exact for any duration; curved 2-D motion converges as the piece shrinks (the tests
-compare it with a fine float64 integration of the same equations).
+Integration: none in the numerical sense. Constant force plus Coulomb friction and the
+speed limit has a closed-form solution; a control step is a short sequence of phases
+(``seac_jax.motion``), each solved exactly up to its end or its first event (stop, speed
+limit, wall contact, obstacle). Straight and curved motion alike match a fine float64
+integration to its own error (``docs/physics.md``). ``PointMassEnv.step`` is written for
+one instance; ``PointMassEnv.step_batch`` computes the same for a batch, running the
+rare costly parts (event solves, later phases) only for the bodies that need them.
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ import jax.numpy as jnp
 from brax.envs.base import Env, State
 from flax import struct
 
+from seac_jax import motion
+
 # Event codes inside one control step.
 _NO_EVENT = 0
 _CRASH = 1
@@ -40,10 +43,14 @@ _GOAL = 2
 
 # Speeds and forces below these are treated as zero (float32 round-off).
 _TINY = 1e-12
-# Largest velocity turn per integration piece (rad), and the shortest piece as a
-# fraction of an even split; see _integrate.
-_MAX_TURN = 0.5
-_MIN_PIECE_FRACTION = 0.1
+# Chords per phase on which the obstacle (and goal) touch is tested.
+_CHORDS = 4
+# integrate_batch gathers 1/_CHUNK_DIVISOR of the batch at a time for the rare work
+# (measured on the benchmark's policy: 5% of bodies need the event solve, 15% a
+# second phase, <0.5% a third).
+_CHUNK_DIVISOR = 16
+# Below this batch size integrate_batch is plain vmap (compile time over speed).
+_SMALL_BATCH = 256
 
 
 @struct.dataclass
@@ -95,9 +102,11 @@ class EnvParams:
     """Weight of the time cost per second the step lasted."""
     max_steps: int = struct.field(pytree_node=False, default=500)
     """Control steps per episode before truncation (static)."""
-    substeps: int = struct.field(pytree_node=False, default=16)
-    """Integration pieces per control step (static). 1-D motion is exact for any value;
-    2-D curvature error shrinks with it."""
+    substeps: int = struct.field(pytree_node=False, default=5)
+    """Most phases per control step (static). Each phase is solved exactly and ends at
+    a stop, the onset of the speed limit or a wall contact; a step with more such
+    events than this ends where its last phase got to (5 covers all but ~1 in 4 000
+    random steps, see docs/physics.md)."""
     goal_on_path: bool = struct.field(pytree_node=False, default=False)
     """If True, any touch of the goal along the path counts (static). Off by default:
     the controller must end a control step on the goal, which is what makes choosing
@@ -147,49 +156,6 @@ class StepOutcome(NamedTuple):
 # --------------------------------------------------------------------------- physics
 
 
-def _ramp(speed0, accel, duration, max_speed):
-    """Speed and distance after accelerating at ``accel >= 0`` from ``speed0``, saturating."""
-    time_to_limit = (max_speed - speed0) / jnp.maximum(accel, _TINY)
-    t_ramp = jnp.clip(time_to_limit, 0.0, duration)
-    speed = jnp.minimum(speed0 + accel * t_ramp, max_speed)
-    distance = speed0 * t_ramp + 0.5 * accel * t_ramp**2 + max_speed * (duration - t_ramp)
-    return speed, distance
-
-
-def _line_motion(speed0, force_along, friction, mass, duration, max_speed):
-    """Exact 1-D motion along a fixed heading with Coulomb friction, up to a stop.
-
-    ``speed0 >= 0`` is the speed along the heading, ``force_along`` the force along it.
-    Returns (final speed, distance, time moving): the body either is driven for the
-    whole ``duration`` (saturating at ``max_speed``) or brakes; if it comes to rest
-    within ``duration``, the time moving is the stopping time and the speed is 0.
-    """
-    accel = (force_along - friction) / mass
-    fwd_speed, fwd_dist = _ramp(speed0, jnp.maximum(accel, 0.0), duration, max_speed)
-    decel = jnp.maximum(-accel, _TINY)
-    t_stop = jnp.minimum(speed0 / decel, duration)
-    brake_speed = jnp.maximum(speed0 - decel * t_stop, 0.0)
-    brake_dist = speed0 * t_stop - 0.5 * decel * t_stop**2
-    braking = accel < 0.0
-    speed = jnp.where(braking, brake_speed, fwd_speed)
-    distance = jnp.where(braking, brake_dist, fwd_dist)
-    t_moving = jnp.where(braking, t_stop, duration)
-    return speed, distance, t_moving
-
-
-class _Piece(NamedTuple):
-    """Carry of the substep loop: state of the body within one control step."""
-
-    px: jax.Array
-    py: jax.Array
-    vx: jax.Array
-    vy: jax.Array
-    event: jax.Array
-    """_NO_EVENT until a crash (or, with goal_on_path, a goal touch) ends the step."""
-    event_time: jax.Array
-    """Time simulated so far within the step; frozen at the event time once one happens."""
-
-
 def _first_touch(x0, y0, dx, dy, cx, cy, radius):
     """Fraction in [0, 1] of segment (x0,y0)+s*(dx,dy) where it first enters a disc, else 2."""
     ex, ey = x0 - cx, y0 - cy
@@ -205,171 +171,243 @@ def _first_touch(x0, y0, dx, dy, cx, cy, radius):
     return jnp.where(inside, 0.0, jnp.where(hit, s, 2.0))
 
 
-def _advance(params: EnvParams, px, py, vx, vy, fx, fy, h):
-    """Free motion over one piece of length ``h`` (walls and events are the caller's)."""
-    friction = params.friction_force
-    mass = params.mass
-    vmax = params.max_speed
-    speed = jnp.sqrt(vx * vx + vy * vy)
-    force = jnp.sqrt(fx * fx + fy * fy)
-    moving = speed > _TINY
-    # Heading: the velocity when moving, else the force (motion from rest is straight).
-    inv_speed = 1.0 / jnp.maximum(speed, _TINY)
-    inv_force = 1.0 / jnp.maximum(force, _TINY)
-    ux = jnp.where(moving, vx * inv_speed, fx * inv_force)
-    uy = jnp.where(moving, vy * inv_speed, fy * inv_force)
-    # Predict the mid-piece heading: the force across the heading turns the velocity;
-    # the force along it (minus friction) changes its length. Along a line the
-    # prediction is the heading itself, so 1-D motion stays exact.
-    f_along = fx * ux + fy * uy
-    qx, qy = fx - f_along * ux, fy - f_along * uy
-    half_h = 0.5 * h
-    s_mid = jnp.maximum(speed + (f_along - friction) / mass * half_h, 0.0)
-    dx_ = ux * s_mid + qx / mass * half_h
-    dy_ = uy * s_mid + qy / mass * half_h
-    d_norm = jnp.sqrt(dx_ * dx_ + dy_ * dy_)
-    # A body predicted to stop before mid-piece brakes along its current heading.
-    use_pred = moving & (s_mid > 0.0) & (d_norm > _TINY)
-    inv_d = 1.0 / jnp.maximum(d_norm, _TINY)
-    hx = jnp.where(use_pred, dx_ * inv_d, ux)
-    hy = jnp.where(use_pred, dy_ * inv_d, uy)
-    # Split velocity and force along the heading (friction acts there) and across it.
-    nx, ny = -hy, hx
-    s_along = jnp.maximum(vx * hx + vy * hy, 0.0)
-    s_across = vx * nx + vy * ny
-    f_h = fx * hx + fy * hy
-    f_n = fx * nx + fy * ny
-    s_new, dist, t_moving = _line_motion(s_along, f_h, friction, mass, h, vmax)
-    # Across the heading the force acts without friction until the body stops.
-    a_n = f_n / mass
-    w_new = s_across + a_n * t_moving
-    cross = s_across * t_moving + 0.5 * a_n * t_moving * t_moving
-    # If the motion along the heading stopped inside the piece, the body restarts as a
-    # straight ramp along the force, keeping the part of its remaining (cross-heading)
-    # velocity that lies along the force. Along a line that velocity is 0 and braking
-    # then reversing is exact; near a stop in 2-D the dropped part is small.
-    stopped = t_moving < h
-    gx, gy = fx * inv_force, fy * inv_force
-    restart_speed = jnp.clip(w_new * (nx * gx + ny * gy), 0.0, vmax)
-    rest_accel = jnp.maximum(force - friction, 0.0) / mass
-    r_speed, r_dist = _ramp(restart_speed, rest_accel, h - t_moving, vmax)
-    nvx = jnp.where(stopped, r_speed * gx, s_new * hx + w_new * nx)
-    nvy = jnp.where(stopped, r_speed * gy, s_new * hy + w_new * ny)
-    npx = px + dist * hx + cross * nx + jnp.where(stopped, r_dist * gx, 0.0)
-    npy = py + dist * hy + cross * ny + jnp.where(stopped, r_dist * gy, 0.0)
-    # At the speed limit with the force still driving it, the body keeps the limit
-    # speed and only turns toward the force: with u = tan(theta/2) of the angle to the
-    # force, u(t) = u0 exp(-|F| t / (m vmax)), integrated in closed form.
-    v_along_g = vx * gx + vy * gy
-    saturated = moving & (speed >= vmax * (1.0 - 1e-5)) & (v_along_g * inv_speed * force >= friction)
-    perp_x, perp_y = vx - v_along_g * gx, vy - v_along_g * gy
-    perp_norm = jnp.sqrt(perp_x * perp_x + perp_y * perp_y)
-    ex = perp_x / jnp.maximum(perp_norm, _TINY)
-    ey = perp_y / jnp.maximum(perp_norm, _TINY)
-    cos0 = jnp.clip(v_along_g * inv_speed, -1.0, 1.0)
-    sin0 = perp_norm * inv_speed
-    u0 = sin0 / jnp.maximum(1.0 + cos0, _TINY)
-    turn_rate = force / (mass * vmax)
-    u1 = u0 * jnp.exp(-turn_rate * h)
-    inv_rate = 1.0 / jnp.maximum(turn_rate, _TINY)
-    x_g = vmax * h + vmax * inv_rate * jnp.log((1.0 + u1 * u1) / (1.0 + u0 * u0))
-    x_e = 2.0 * vmax * inv_rate * jnp.arctan((u0 - u1) / (1.0 + u0 * u1))
-    cos1 = (1.0 - u1 * u1) / (1.0 + u1 * u1)
-    sin1 = 2.0 * u1 / (1.0 + u1 * u1)
-    nvx = jnp.where(saturated, vmax * (cos1 * gx + sin1 * ex), nvx)
-    nvy = jnp.where(saturated, vmax * (cos1 * gy + sin1 * ey), nvy)
-    npx = jnp.where(saturated, px + x_g * gx + x_e * ex, npx)
-    npy = jnp.where(saturated, py + x_g * gy + x_e * ey, npy)
-    # The speed limit bounds the magnitude.
-    new_speed = jnp.sqrt(nvx * nvx + nvy * nvy)
-    scale = jnp.minimum(1.0, vmax / jnp.maximum(new_speed, _TINY))
-    return npx, npy, nvx * scale, nvy * scale
+class _Piece(NamedTuple):
+    """Carry of the phase loop: state of the body within one control step."""
+
+    px: jax.Array
+    py: jax.Array
+    vx: jax.Array
+    vy: jax.Array
+    event: jax.Array
+    """_NO_EVENT until a crash (or, with goal_on_path, a goal touch) ends the step."""
+    event_time: jax.Array
+    """Time simulated so far within the step; frozen at the event time once one happens."""
 
 
-def _wall_fraction(p0, p1, half):
-    """Fraction of the chord p0 -> p1 at which it leaves [-half, half], else 2."""
-    out_hi = (p1 > half) & (p0 < half)
-    out_lo = (p1 < -half) & (p0 > -half)
-    wall = jnp.where(out_hi, half, -half)
-    frac = (wall - p0) / jnp.where(out_hi | out_lo, p1 - p0, 1.0)
-    return jnp.where(out_hi | out_lo, jnp.clip(frac, 0.0, 1.0), 2.0), wall
+# A phase with less time left than this (s) does nothing: root-solver round-off.
+_MIN_PHASE_TIME = 1e-6
+
+
+class _PhaseCore(NamedTuple):
+    """The cheap part of one phase, computed for every body."""
+
+    ph: motion.Phase
+    end: motion.PhaseEnd
+    end_pt: motion.PointOnPhase
+    needs_events: jax.Array
+    """The path may reach a wall or the obstacle (or goal): the exact event solve is needed."""
+    active: jax.Array
+    """The step still has time left and no event ended it."""
+
+
+def _phase_core(params: EnvParams, piece: _Piece, force, duration, goal, obstacle, with_events: bool) -> _PhaseCore:
+    """Phase constants, its end, and whether anything can happen on the way (one body)."""
+    half = params.world_half_size
+    px, py, vx, vy = piece.px, piece.py, piece.vx, piece.vy
+    fx0, fy0 = force[0], force[1]
+    # A wall the body rests against cancels the force component pushing into it.
+    fx = jnp.where(((px >= half) & (fx0 > 0)) | ((px <= -half) & (fx0 < 0)), 0.0, fx0)
+    fy = jnp.where(((py >= half) & (fy0 > 0)) | ((py <= -half) & (fy0 < 0)), 0.0, fy0)
+    time_left = jnp.maximum(duration - piece.event_time, 0.0)
+    friction_accel = params.friction_coefficient * params.gravity
+    ph = motion.make_phase(px, py, vx, vy, fx, fy, friction_accel, params.mass, params.max_speed)
+    end = motion.phase_end(ph, time_left)
+    end_pt = motion.point_on(ph, end.q)
+    crosses = motion.leaves_world(ph, end.q, half, end_pt)
+    if with_events:
+        # Every point of a path of length <= L from A to B lies in the ellipse
+        # |PA| + |PB| <= L; the speed's maximum is at an end of the phase.
+        length = jnp.maximum(ph.s0, jnp.sqrt(end_pt.vx**2 + end_pt.vy**2)) * end_pt.t
+
+        def near(c, radius):
+            da = jnp.sqrt((px - c[0]) ** 2 + (py - c[1]) ** 2)
+            db = jnp.sqrt((end_pt.px - c[0]) ** 2 + (end_pt.py - c[1]) ** 2)
+            return da + db <= length + 2.0 * radius + 1e-6
+
+        close = near(obstacle, params.obstacle_radius)
+        if params.goal_on_path:
+            close = close | near(goal, params.goal_radius)
+        crosses = crosses | close
+    active = (time_left > _MIN_PHASE_TIME) & (piece.event == _NO_EVENT)
+    return _PhaseCore(ph, end, end_pt, crosses, active)
+
+
+def _phase_finish(params: EnvParams, piece: _Piece, core: _PhaseCore, goal, obstacle, with_events: bool, exact: bool) -> _Piece:
+    """Advance one body to the end of its phase or its first event.
+
+    ``exact=False`` is the fast path for a body whose path can touch nothing
+    (``core.needs_events`` False): then it gives the same result as the exact one.
+    """
+    half = params.world_half_size
+    ph, end, end_pt = core.ph, core.end, core.end_pt
+    px, py, vx, vy = piece.px, piece.py, piece.vx, piece.vy
+    zero_i = jnp.zeros((), jnp.int32)
+    if exact:
+        q_w, walls = motion.wall_contacts(ph, end.q, half, end_pt)
+        q_wx, q_wy, wall_x, wall_y = q_w[0], q_w[1], walls[0], walls[1]
+        q_wall = jnp.minimum(q_wx, q_wy)
+        at_wall = q_wall < end.q
+        q_cut = jnp.where(at_wall, q_wall, end.q)
+        last = motion.point_on(ph, q_cut)
+        piece_time = jnp.where(at_wall, last.t, end.time)
+        qx = jnp.where(q_wx <= q_cut, wall_x, last.px)
+        qy = jnp.where(q_wy <= q_cut, wall_y, last.py)
+    else:
+        last = end_pt
+        piece_time = end.time
+        qx, qy = last.px, last.py
+    # Walls: keep the body inside and drop the velocity component into the wall.
+    wvx = jnp.where(qx >= half, jnp.minimum(last.vx, 0.0), jnp.where(qx <= -half, jnp.maximum(last.vx, 0.0), last.vx))
+    wvy = jnp.where(qy >= half, jnp.minimum(last.vy, 0.0), jnp.where(qy <= -half, jnp.maximum(last.vy, 0.0), last.vy))
+    # Root-solver round-off can leave the speed a hair above the limit (<1e-5 relative).
+    scale = jnp.minimum(1.0, params.max_speed / jnp.maximum(jnp.sqrt(wvx * wvx + wvy * wvy), 1e-30))
+    wvx, wvy = wvx * scale, wvy * scale
+    qx = jnp.clip(qx, -half, half)
+    qy = jnp.clip(qy, -half, half)
+    t_new = piece.event_time + piece_time
+    event = zero_i
+    if with_events and exact:
+        # Chords for the obstacle test: points equally spaced in the time-like
+        # parameter w up to the cut. The first chord that touches the obstacle (or
+        # goal) ends the step there.
+        n = _CHORDS
+        w_cut = motion.to_warped(ph, q_cut)
+        fractions = jnp.arange(1, n, dtype=jnp.float32) / n
+        inner = jax.vmap(lambda fr: motion.point_on(ph, motion.from_warped(ph, w_cut * fr)))(fractions)
+        pts = [jax.tree.map(lambda x, j=j: x[j], inner) for j in range(n - 1)] + [last]
+        hit_code = zero_i
+        hit_x, hit_y, hit_vx, hit_vy, hit_t = px, py, vx, vy, piece.event_time
+        x0, y0, u0, w0, t0 = px, py, vx, vy, jnp.zeros_like(px)
+        found = jnp.zeros((), bool)
+        for pt in pts:
+            t1 = jnp.minimum(pt.t, piece_time)
+            dx, dy = pt.px - x0, pt.py - y0
+            s_crash = _first_touch(x0, y0, dx, dy, obstacle[0], obstacle[1], params.obstacle_radius)
+            if params.goal_on_path:
+                s_goal = _first_touch(x0, y0, dx, dy, goal[0], goal[1], params.goal_radius)
+            else:
+                s_goal = jnp.full_like(s_crash, 2.0)
+            s_ev = jnp.minimum(s_crash, s_goal)
+            new_hit = ~found & (s_ev <= 1.0)
+            # The earlier touch along the path wins; on a tie the crash does.
+            code = jnp.where(s_crash <= s_goal, _CRASH, _GOAL).astype(jnp.int32)
+            hit_code = jnp.where(new_hit, code, hit_code)
+            hit_x = jnp.where(new_hit, x0 + s_ev * dx, hit_x)
+            hit_y = jnp.where(new_hit, y0 + s_ev * dy, hit_y)
+            hit_vx = jnp.where(new_hit, u0 + s_ev * (pt.vx - u0), hit_vx)
+            hit_vy = jnp.where(new_hit, w0 + s_ev * (pt.vy - w0), hit_vy)
+            hit_t = jnp.where(new_hit, piece.event_time + t0 + s_ev * (t1 - t0), hit_t)
+            found = found | new_hit
+            x0, y0, u0, w0, t0 = pt.px, pt.py, pt.vx, pt.vy, t1
+        event = jnp.where(found, hit_code, zero_i)
+        qx = jnp.where(found, jnp.clip(hit_x, -half, half), qx)
+        qy = jnp.where(found, jnp.clip(hit_y, -half, half), qy)
+        wvx = jnp.where(found, hit_vx, wvx)
+        wvy = jnp.where(found, hit_vy, wvy)
+        t_new = jnp.where(found, hit_t, t_new)
+    # A finished step (no time left, or an event ended it) leaves the body as it was.
+    keep = ~core.active
+    return _Piece(
+        jnp.where(keep, px, qx),
+        jnp.where(keep, py, qy),
+        jnp.where(keep, vx, wvx),
+        jnp.where(keep, vy, wvy),
+        jnp.where(keep, piece.event, event),
+        jnp.where(keep, piece.event_time, t_new),
+    )
+
+
+def _phase(params: EnvParams, piece: _Piece, force, duration, goal, obstacle, with_events: bool) -> _Piece:
+    """One phase of one body: the fast path, or the exact event solve where it is needed."""
+    core = _phase_core(params, piece, force, duration, goal, obstacle, with_events)
+    fast = _phase_finish(params, piece, core, goal, obstacle, with_events, exact=False)
+    full = _phase_finish(params, piece, core, goal, obstacle, with_events, exact=True)
+    return jax.tree.map(lambda f, e: jnp.where(core.needs_events, e, f), fast, full)
+
+
+def _start_piece(pos, vel, duration) -> _Piece:
+    return _Piece(pos[0], pos[1], vel[0], vel[1], jnp.zeros((), jnp.int32), jnp.zeros_like(duration))
 
 
 def _integrate(params: EnvParams, pos, vel, force, duration, goal, obstacle, with_events: bool):
-    """Run the piece loop for one control step; a crash (or goal touch) ends it early.
+    """Run one control step as a sequence of exactly solved phases (``seac_jax.motion``).
 
-    Pieces are adaptive within a fixed count: each takes the remaining time split evenly
-    over the pieces left, shortened where the velocity would turn by more than
-    ``_MAX_TURN`` rad (slow bodies under a sideways force turn fast), and cut at the
-    first wall contact so that the contact happens where and when it should. One extra
-    piece after the ``k`` even ones covers whatever time those cuts left over.
+    Each phase advances the body to the end of its current motion (time up, stop,
+    onset of the speed limit) or to the first wall contact, whichever comes first, so
+    ``params.substeps`` bounds the number of such events per step. The obstacle (and,
+    with ``goal_on_path``, the goal) is tested on chords between points of the exact
+    path equally spaced in time-like steps; a touch ends the step there.
     """
-    k = params.substeps
-    half = params.world_half_size
-    mass = params.mass
-    fx0, fy0 = force[0], force[1]
-    zero_i = jnp.zeros((), jnp.int32)
-    init = _Piece(pos[0], pos[1], vel[0], vel[1], zero_i, jnp.zeros_like(duration))
+    piece = _start_piece(pos, vel, duration)
+    return jax.lax.fori_loop(0, params.substeps, lambda _, pc: _phase(params, pc, force, duration, goal, obstacle, with_events), piece)
 
-    def body(i, piece: _Piece) -> _Piece:
-        px, py, vx, vy = piece.px, piece.py, piece.vx, piece.vy
-        # A wall the body rests against cancels the force component pushing into it.
-        fx = jnp.where(((px >= half) & (fx0 > 0)) | ((px <= -half) & (fx0 < 0)), 0.0, fx0)
-        fy = jnp.where(((py >= half) & (fy0 > 0)) | ((py <= -half) & (fy0 < 0)), 0.0, fy0)
-        remaining = duration - piece.event_time
-        nominal = remaining / jnp.maximum(k - i, 1).astype(remaining.dtype)
-        speed = jnp.sqrt(vx * vx + vy * vy)
-        turn = jnp.abs(fx * vy - fy * vx) * nominal / (mass * jnp.maximum(speed * speed, _TINY))
-        shrink = jnp.clip(_MAX_TURN / jnp.maximum(turn, _TINY), _MIN_PIECE_FRACTION, 1.0)
-        last = i == k
-        h = jnp.where(last, remaining, nominal * jnp.where(speed > _TINY, shrink, 1.0))
-        npx, npy, nvx, nvy = _advance(params, px, py, vx, vy, fx, fy, h)
-        dx, dy = npx - px, npy - py
-        # Cut the piece at the first wall contact (not on the last piece, which must
-        # finish the step; there the clip below stands in for it).
-        s_wx, wall_x = _wall_fraction(px, npx, half)
-        s_wy, wall_y = _wall_fraction(py, npy, half)
-        s_wx = jnp.where(last, 2.0, s_wx)
-        s_wy = jnp.where(last, 2.0, s_wy)
-        if with_events:
-            s_crash = _first_touch(px, py, dx, dy, obstacle[0], obstacle[1], params.obstacle_radius)
-            if params.goal_on_path:
-                s_goal = _first_touch(px, py, dx, dy, goal[0], goal[1], params.goal_radius)
-            else:
-                s_goal = jnp.full_like(s_crash, 2.0)
-        else:
-            s_crash = s_goal = jnp.full_like(s_wx, 2.0)
-        s_event = jnp.minimum(s_crash, s_goal)
-        frac = jnp.minimum(jnp.minimum(jnp.minimum(s_wx, s_wy), s_event), 1.0)
-        hit = s_event <= frac
-        # The earlier touch along the path wins; on a tie the crash does.
-        code = jnp.where(s_crash <= s_goal, _CRASH, _GOAL).astype(jnp.int32)
-        qx, qy = px + frac * dx, py + frac * dy
-        wvx, wvy = vx + frac * (nvx - vx), vy + frac * (nvy - vy)
-        on_x = s_wx <= frac
-        on_y = s_wy <= frac
-        qx = jnp.where(on_x, wall_x, qx)
-        qy = jnp.where(on_y, wall_y, qy)
-        # Walls: keep the body inside and drop the velocity component into the wall.
-        wvx = jnp.where(qx >= half, jnp.minimum(wvx, 0.0), jnp.where(qx <= -half, jnp.maximum(wvx, 0.0), wvx))
-        wvy = jnp.where(qy >= half, jnp.minimum(wvy, 0.0), jnp.where(qy <= -half, jnp.maximum(wvy, 0.0), wvy))
-        qx = jnp.clip(qx, -half, half)
-        qy = jnp.clip(qy, -half, half)
-        event = jnp.where(hit, code, zero_i)
-        t = piece.event_time + frac * h
-        # Once an event has ended the step, the body stays where it was.
-        done = piece.event != _NO_EVENT
-        return _Piece(
-            jnp.where(done, px, qx),
-            jnp.where(done, py, qy),
-            jnp.where(done, vx, wvx),
-            jnp.where(done, vy, wvy),
-            jnp.where(done, piece.event, event),
-            jnp.where(done, piece.event_time, t),
-        )
 
-    # k even pieces plus one that finishes whatever wall cuts left over (usually nothing).
-    return jax.lax.fori_loop(0, k + 1, body, init)
+def _take(tree, idx):
+    return jax.tree.map(lambda a: jnp.take(a, idx, axis=0, mode="clip"), tree)
+
+
+def _put(tree, idx, values):
+    return jax.tree.map(lambda a, v: a.at[idx].set(v, mode="drop"), tree, values)
+
+
+def _over_flagged(flags, chunk: int, update, carry):
+    """Apply ``update(carry, idx)`` to the flagged rows, ``chunk`` indices at a time.
+
+    ``idx`` lists flagged rows, padded with the out-of-range index ``len(flags)`` (reads
+    of it are clipped, writes dropped). One pass when at most ``chunk`` are flagged.
+    """
+    n = flags.shape[0]
+
+    def body(state):
+        flags, carry = state
+        idx = jnp.nonzero(flags, size=chunk, fill_value=n)[0]
+        return flags.at[idx].set(False, mode="drop"), update(carry, idx)
+
+    return jax.lax.while_loop(lambda state: jnp.any(state[0]), body, (flags, carry))[1]
+
+
+def _phase_batch(params: EnvParams, piece: _Piece, force, duration, goal, obstacle, with_events: bool) -> _Piece:
+    """``jax.vmap(_phase)``: the fast path for all rows, the exact event solve only where needed."""
+    n = force.shape[0]
+    core = jax.vmap(lambda p, f, d, g, o: _phase_core(params, p, f, d, g, o, with_events))(piece, force, duration, goal, obstacle)
+    fast = jax.vmap(lambda p, c, g, o: _phase_finish(params, p, c, g, o, with_events, exact=False))(piece, core, goal, obstacle)
+    exact_fn = jax.vmap(lambda p, c, g, o: _phase_finish(params, p, c, g, o, with_events, exact=True))
+
+    def exact_rows(out, idx):
+        return _put(out, idx, exact_fn(_take(piece, idx), _take(core, idx), _take(goal, idx), _take(obstacle, idx)))
+
+    return _over_flagged(core.needs_events, max(1, n // _CHUNK_DIVISOR), exact_rows, fast)
+
+
+def integrate_batch(params: EnvParams, pos, vel, force, duration, goal, obstacle, with_events: bool = True) -> _Piece:
+    """``jax.vmap(_integrate)`` over a batch, doing the costly work only where it is needed.
+
+    XLA on CPU computes every branch for every element, so the exact event solve (wall
+    contacts, obstacle chords) and the phases after the first would cost all bodies
+    what only a few need. Here the first phase's fast path runs for all; the bodies
+    whose path may touch something, and later the bodies that still have time left,
+    are gathered (1/16 of the batch at a time) and only they run the rest. Each
+    body's arithmetic is that of ``_integrate`` (XLA may round the separately compiled
+    code differently, ~1e-6). Batches under 256 bodies are plain vmap.
+    """
+    n = pos.shape[0]
+    if n < _SMALL_BATCH:
+        # Too few bodies for gathering to pay; one copy of the phase code compiles faster.
+        return jax.vmap(lambda p, v, f, d, g, o: _integrate(params, p, v, f, d, g, o, with_events))(pos, vel, force, duration, goal, obstacle)
+    m = max(1, n // _CHUNK_DIVISOR)
+    piece = jax.vmap(_start_piece)(pos, vel, duration)
+    piece = _phase_batch(params, piece, force, duration, goal, obstacle, with_events)
+
+    def phase_rows(piece, idx):
+        sub = _phase_batch(params, _take(piece, idx), _take(force, idx), _take(duration, idx), _take(goal, idx), _take(obstacle, idx), with_events)
+        return _put(piece, idx, sub)
+
+    def later_phase(_, piece):
+        active = (duration - piece.event_time > _MIN_PHASE_TIME) & (piece.event == _NO_EVENT)
+        return _over_flagged(active, m, phase_rows, piece)
+
+    piece = jax.lax.fori_loop(0, params.substeps - 1, later_phase, piece)
+    return piece
 
 
 def _sanitize(x: jax.Array, low, high) -> jax.Array:
@@ -399,9 +437,8 @@ def simulate_action(params: EnvParams, pos, vel, force, duration) -> tuple[jax.A
     return jnp.stack([out.px, out.py]), jnp.stack([out.vx, out.vy])
 
 
-def simulate_step(params: EnvParams, pos, vel, force, duration, goal, obstacle) -> StepOutcome:
-    """One control step with the swept crash test (and goal test) applied."""
-    out = _integrate(params, pos, vel, force, duration, goal, obstacle, with_events=True)
+def _outcome(params: EnvParams, out: _Piece, duration, goal) -> StepOutcome:
+    """Turn the end of the phase loop into a StepOutcome (goal test included)."""
     new_pos = jnp.stack([out.px, out.py])
     crashed = out.event == _CRASH
     on_goal = jnp.sum((new_pos - goal) ** 2) <= params.goal_radius**2
@@ -411,6 +448,18 @@ def simulate_step(params: EnvParams, pos, vel, force, duration, goal, obstacle) 
         reached = on_goal & ~crashed
     elapsed = jnp.where(out.event != _NO_EVENT, out.event_time, duration)
     return StepOutcome(new_pos, jnp.stack([out.vx, out.vy]), elapsed, crashed, reached)
+
+
+def simulate_step(params: EnvParams, pos, vel, force, duration, goal, obstacle) -> StepOutcome:
+    """One control step with the swept crash test (and goal test) applied."""
+    out = _integrate(params, pos, vel, force, duration, goal, obstacle, with_events=True)
+    return _outcome(params, out, duration, goal)
+
+
+def simulate_step_batch(params: EnvParams, pos, vel, force, duration, goal, obstacle) -> StepOutcome:
+    """``jax.vmap(simulate_step)`` for a batch, computed by ``integrate_batch`` (same result)."""
+    out = integrate_batch(params, pos, vel, force, duration, goal, obstacle, with_events=True)
+    return jax.vmap(lambda o, d, g: _outcome(params, o, d, g))(out, duration, goal)
 
 
 # --------------------------------------------------------------------------- tasks
@@ -543,10 +592,22 @@ class PointMassEnv(Env):
 
     def step(self, state: State, action: jax.Array) -> State:
         """Apply one action; a finished task (done == 1) is left unchanged."""
-        p = self.params
         s: EnvState = state.pipeline_state
         duration, force = self.action_to_command(action)
-        out = simulate_step(p, s.pos, s.vel, force, duration, s.goal, s.obstacle)
+        out = simulate_step(self.params, s.pos, s.vel, force, duration, s.goal, s.obstacle)
+        return self._after_step(state, duration, force, out)
+
+    def step_batch(self, states: State, actions: jax.Array) -> State:
+        """``jax.vmap(self.step)`` over a batch, with the physics of ``simulate_step_batch``."""
+        s: EnvState = states.pipeline_state
+        duration, force = jax.vmap(self.action_to_command)(actions)
+        out = simulate_step_batch(self.params, s.pos, s.vel, force, duration, s.goal, s.obstacle)
+        return jax.vmap(self._after_step)(states, duration, force, out)
+
+    def _after_step(self, state: State, duration, force, out: StepOutcome) -> State:
+        """Rewards, termination and the next state of one task from what the action did."""
+        p = self.params
+        s: EnvState = state.pipeline_state
         steps = s.control_steps + 1
         task_time = s.task_time + out.elapsed
         terminal = out.crashed | out.reached_goal
@@ -616,30 +677,23 @@ def auto_reset_batch(env: PointMassEnv, states: State, actions: jax.Array, max_r
     """``jax.vmap(auto_reset_step)`` over a batch, drawing fresh tasks only where needed.
 
     Resetting costs more than a step (rejection sampling draws 36 numbers), and under vmap
-    every env pays for it every step. Here, when at most ``max_resets`` envs (default
-    1/8 of the batch) finished, only those are reset; otherwise all are, as vmap would.
-    The result equals ``jax.vmap(auto_reset_step, in_axes=(None, 0, 0))`` exactly: each
-    finished env's new task comes from its own key either way.
+    every env pays for it every step. Here only the finished envs are reset, gathered
+    ``max_resets`` at a time (default 1/32 of the batch; more passes when more finished).
+    The physics is ``env.step_batch``. The result equals
+    ``jax.vmap(auto_reset_step, in_axes=(None, 0, 0))`` exactly: each finished env's new
+    task comes from its own key either way.
     """
     n = states.done.shape[0]
-    m = max(1, n // 8) if max_resets is None else max(1, min(int(max_resets), n))
-    nxt = jax.vmap(env.step)(states.replace(done=jnp.zeros_like(states.done)), actions)
+    m = max(1, n // 32) if max_resets is None else max(1, min(int(max_resets), n))
+    nxt = env.step_batch(states.replace(done=jnp.zeros_like(states.done)), actions)
     finished = nxt.done > 0.5
     ps: EnvState = nxt.pipeline_state
 
-    def reset_few(_):
-        # Indices of the finished envs; n (out of range) pads the list, and writes to it
-        # are dropped.
-        idx = jnp.nonzero(finished, size=m, fill_value=n)[0]
+    def reset_rows(carry, idx):
+        new_ps, obs = carry
         fresh = jax.vmap(env.reset)(jnp.take(ps.key, idx, axis=0, mode="clip"))
-        new_ps = jax.tree.map(lambda a, f: a.at[idx].set(f, mode="drop"), ps, fresh.pipeline_state)
-        return new_ps, nxt.obs.at[idx].set(fresh.obs, mode="drop")
+        return _put(new_ps, idx, fresh.pipeline_state), obs.at[idx].set(fresh.obs, mode="drop")
 
-    def reset_all(_):
-        fresh = jax.vmap(env.reset)(ps.key)
-        pick = lambda a, b: jnp.where(jnp.reshape(finished, (n,) + (1,) * (a.ndim - 1)), a, b)  # noqa: E731
-        return jax.tree.map(pick, fresh.pipeline_state, ps), pick(fresh.obs, nxt.obs)
-
-    new_ps, obs = jax.lax.cond(jnp.sum(finished) <= m, reset_few, reset_all, None)
+    new_ps, obs = _over_flagged(finished, m, reset_rows, (ps, nxt.obs))
     info = {**nxt.info, "final_obs": nxt.obs}
     return nxt.replace(pipeline_state=new_ps, obs=obs, info=info)

@@ -31,7 +31,7 @@ def reset_batch(env: PointMassEnv, key: jax.Array, num_envs: int) -> State:
 def env_step_batch(env: PointMassEnv, states: State, actions: jax.Array) -> tuple[State, Transition]:
     """Step every env with auto-reset and return the transitions it produced."""
     # While training, up to half of the envs finish in a step (SEAC tasks take ~2 steps);
-    # up to that many are reset alone, the rest of the batch is not.
+    # they are reset in chunks of half the batch, the other envs are not.
     nxt = auto_reset_batch(env, states, actions, max_resets=states.done.shape[0] // 2)
     truncated = nxt.info["truncation"]
     transition = Transition(
@@ -63,6 +63,8 @@ def run_episodes(env: PointMassEnv, act: Callable[[jax.Array], jax.Array], key: 
 
     ``act`` maps a batch of observations to actions. Finished envs are left as they are
     (``env.step`` is a no-op once done), so the loop stops as soon as all are done.
+    ``env.step_batch`` is ``jax.vmap(env.step)`` with the physics's rare costly parts
+    computed only where needed.
     """
     states = reset_batch(env, key, num_episodes)
     max_steps = env.params.max_steps
@@ -76,7 +78,7 @@ def run_episodes(env: PointMassEnv, act: Callable[[jax.Array], jax.Array], key: 
         return (c.t < max_steps) & jnp.any(c.states.done < 0.5)
 
     def body(c: Carry):
-        nxt = jax.vmap(env.step)(c.states, act(c.states.obs))
+        nxt = env.step_batch(c.states, act(c.states.obs))
         return Carry(nxt, c.returns + nxt.reward, c.t + 1)
 
     zero = jnp.zeros((num_episodes,), jnp.float32)

@@ -228,6 +228,7 @@ def test_kill_9_mid_training_then_resume_is_bit_identical(uninterrupted, tmp_pat
     _assert_same_as(run_dir, uninterrupted)
 
 
+@pytest.mark.slow  # ~1 min (trains in subprocesses); CI runs it in the slow pass
 def test_ctrl_c_saves_says_how_to_resume_and_resumes_identically(uninterrupted, tmp_path, monkeypatch):
     run_dir = str(tmp_path / "run")
     proc = _start(run_dir)
@@ -290,6 +291,7 @@ def test_a_run_dir_holding_a_run_is_not_overwritten(uninterrupted, tmp_path, cap
     assert _snapshot(run_dir) == before
 
 
+@pytest.mark.slow  # ~1 min (trains in subprocesses); CI runs it in the slow pass
 def test_overwrite_replaces_the_run(uninterrupted, tmp_path, monkeypatch):
     run_dir = str(tmp_path / "run")
     _copy_run(uninterrupted, run_dir)

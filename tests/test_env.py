@@ -247,7 +247,7 @@ def test_jit_vmap_step_equals_python_loop():
     actions = jax.random.uniform(jax.random.key(5), (6, 3), minval=-1, maxval=1)
     batched = jax.jit(jax.vmap(ENV.step))(states, actions)
     for i in range(6):
-        single = ENV.step(jax.tree.map(lambda x: x[i], states), actions[i])
+        single = STEP(jax.tree.map(lambda x: x[i], states), actions[i])
         for a, b in zip(numeric_leaves(single), numeric_leaves(jax.tree.map(lambda x: x[i], batched))):
             np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
 
@@ -288,19 +288,50 @@ def test_no_retracing_on_repeated_calls():
 
 @pytest.mark.parametrize("max_resets", [1, 3, 64])
 def test_auto_reset_batch_equals_vmapped_auto_reset(max_resets):
-    # max_resets=1 forces the reset-everything branch whenever two envs finish together,
-    # 64 always takes the reset-only-finished branch: both must equal plain vmap.
+    # From every state of a 40-step trajectory (many tasks finish and are reset), one
+    # auto_reset_batch step equals one vmapped auto_reset_step: discrete leaves (keys,
+    # counters, done flags, fresh tasks) exactly, floats to float32 round-off (the
+    # batched physics is compiled separately, so XLA may round differently). max_resets=1
+    # makes the resets take several passes whenever envs finish together.
     keys = jax.random.split(jax.random.key(9), 64)
     states = jax.vmap(ENV.reset)(keys)
+    plain_fn = lambda s, a: jax.vmap(auto_reset_step, in_axes=(None, 0, 0))(ENV, s, a)  # noqa: E731
+    batch_fn = lambda s, a: auto_reset_batch(ENV, s, a, max_resets=max_resets)  # noqa: E731
 
-    def run(step):
-        def body(s, _):
-            s = step(s, jax.vmap(goal_seeking)(s.obs))
-            return s, s.done.sum()
-        return jax.jit(lambda s: jax.lax.scan(body, s, None, 40))(states)
+    def body(s, _):
+        a = jax.vmap(goal_seeking)(s.obs)
+        plain, batched = plain_fn(s, a), batch_fn(s, a)
+        return plain, (plain, batched)
 
-    plain, dones = run(lambda s, a: jax.vmap(auto_reset_step, in_axes=(None, 0, 0))(ENV, s, a))
-    batched, _ = run(lambda s, a: auto_reset_batch(ENV, s, a, max_resets=max_resets))
-    assert int(dones.sum()) > 0 and int(dones.max()) > 1
+    _, (plain, batched) = jax.jit(lambda s: jax.lax.scan(body, s, None, 40))(states)
+    assert int(plain.done.sum()) > 0 and int(plain.done.sum(axis=1).max()) > 1
     for x, y in zip(numeric_leaves(plain), numeric_leaves(batched)):
-        np.testing.assert_array_equal(x, y)
+        if np.issubdtype(x.dtype, np.floating):
+            np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-5)
+        else:
+            np.testing.assert_array_equal(x, y)
+
+
+def test_step_batch_matches_vmapped_step_near_walls_and_obstacle():
+    # Random states and actions crowded near the walls and the obstacle, so that the
+    # batched path's exact event solve (gathered rows) is exercised.
+    rng = np.random.default_rng(3)
+    n = 512
+    s = jax.vmap(ENV.reset)(jax.random.split(jax.random.key(4), n))
+    ang = rng.uniform(0, 2 * np.pi, n)
+    ps = s.pipeline_state.replace(
+        pos=jnp.asarray(rng.uniform(-1, 1, (n, 2)) * rng.choice([0.9, 1.0], (n, 1)), jnp.float32),
+        vel=jnp.asarray(np.stack([np.cos(ang), np.sin(ang)], 1) * rng.uniform(0, 2, (n, 1)), jnp.float32),
+        obstacle=jnp.asarray(rng.uniform(-0.3, 0.3, (n, 2)), jnp.float32),
+    )
+    s = s.replace(pipeline_state=ps)
+    actions = jnp.asarray(rng.uniform(-1, 1, (n, 3)), jnp.float32)
+    plain = jax.jit(jax.vmap(ENV.step))(s, actions)
+    batched = jax.jit(ENV.step_batch)(s, actions)
+    assert float(plain.metrics["crashed"].sum()) > 0
+    assert float((jnp.abs(plain.pipeline_state.pos) >= 1.0).any(axis=1).sum()) > 0
+    for x, y in zip(numeric_leaves(plain), numeric_leaves(batched)):
+        if np.issubdtype(x.dtype, np.floating):
+            np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-5)
+        else:
+            np.testing.assert_array_equal(x, y)

@@ -142,18 +142,32 @@ def random_2d():
 def test_2d_matches_fine_float64_integration(random_2d):
     cases, reference = random_2d
     pos_err, vel_err = errors_against_reference(P, cases, reference)
+    # The bounds (median 1 mm, worst 2 cm and 0.05 m/s) ...
     assert np.median(pos_err) <= 1e-3, np.median(pos_err)
     assert pos_err.max() <= 2e-2, pos_err.max()
     assert vel_err.max() <= 5e-2, vel_err.max()
+    # ... and what the exact phases reach (measured: median 0.003 mm, worst 0.14 mm,
+    # 0.002 m/s), with margin: a regression to an approximate integrator fails here.
+    assert np.median(pos_err) <= 2e-5, np.median(pos_err)
+    assert pos_err.max() <= 2e-3, pos_err.max()
+    assert vel_err.max() <= 1e-2, vel_err.max()
 
 
-def test_2d_converges_as_pieces_shrink(random_2d):
+def test_2d_converges_to_the_exact_solution(random_2d):
+    # There is no internal step: the phases are exact, so once there are enough of them
+    # for every event of a step, more change nothing, and what is left is the
+    # reference's own (first-order) error: it shrinks with the reference's step.
     cases, reference = random_2d
-    medians = []
-    for k in (2, 4, 8, 32):
-        pos_err, _ = errors_against_reference(P.replace(substeps=k), cases, reference)
-        medians.append(np.median(pos_err))
-    assert all(a > 1.5 * b for a, b in zip(medians, medians[1:])), medians
+    few, _ = errors_against_reference(P.replace(substeps=2), cases, reference)
+    default, _ = errors_against_reference(P, cases, reference)
+    more, _ = errors_against_reference(P.replace(substeps=8), cases, reference)
+    assert np.quantile(few, 0.99) > 10 * np.quantile(default, 0.99)
+    np.testing.assert_allclose(more, default, atol=1e-6)
+    subset = tuple(c[:80] for c in cases)
+    finer = integrate(P, *subset, dt=4e-6)
+    err_coarse, _ = errors_against_reference(P, subset, tuple(r[:80] for r in reference))
+    err_fine, _ = errors_against_reference(P, subset, finer)
+    assert np.mean(err_fine) < 0.5 * np.mean(err_coarse), (np.mean(err_fine), np.mean(err_coarse))
 
 
 finite = st.floats(-1e3, 1e3, allow_nan=False)
@@ -195,8 +209,9 @@ def test_static_friction_holds_body_at_rest(px, py, angle, fraction, duration):
 
 
 def test_simulate_action_jit_matches_eager():
-    cases = random_cases(seed=5, n=20)
-    for i in range(20):
+    # Eager mode runs every Newton step of every phase op by op: a few cases suffice.
+    cases = random_cases(seed=5, n=8)
+    for i in range(8):
         args = tuple(c[i] for c in cases)
         with jax.disable_jit():
             eager = simulate_action(P, *args)

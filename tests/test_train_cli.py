@@ -66,6 +66,7 @@ def test_tiny_run_writes_config_metrics_and_final_eval(tmp_path, monkeypatch):
     assert load(str(run_dir / "policy.npz")).action_dim == 2
 
 
+@pytest.mark.slow  # ~1 min (trains in subprocesses); CI runs it in the slow pass
 def test_no_recompilation_across_chunks():
     compiles = []
     jax.monitoring.register_event_duration_secs_listener(

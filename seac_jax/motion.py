@@ -1,0 +1,460 @@
+"""Closed-form motion of a point mass under a constant force and Coulomb friction.
+
+Everything here is for one body (scalars); ``seac_jax.env`` vmaps it. A control step is
+a short sequence of *phases*, each solved exactly:
+
+* ``LINE``: from rest, a straight ramp along the force (or no motion at all while the
+  force is within static friction), saturating at the speed limit.
+* ``ARC``: moving below the speed limit. With ``g`` the force direction, ``a = |F|/m``,
+  ``k = mu*g``, ``theta`` the angle of the velocity to ``g`` and ``sigma = int dt / s``,
+  the equations ``ds/dt = a cos(theta) - k`` and ``s dtheta/dt = -a sin(theta)`` solve to
+  ``v_g = s0 (A e1 - B e2)``, ``v_perp = s0 sin(theta0) e3`` with ``e1 = exp(-(k-a) sigma)``,
+  ``e2 = exp(-(k+a) sigma)``, ``e3 = exp(-k sigma)``, ``A, B = (1 +- cos(theta0)) / 2``;
+  time and position are integrals of exponentials (``_arc``). Only ``sigma(t)`` needs a
+  few Newton steps; stops and the onset of the speed limit are found the same way.
+* ``SAT``: at the speed limit with the force holding it there: the speed stays at the
+  limit and ``u = tan(theta/2)`` decays as ``exp(-a t / v_max)`` (``_sat``).
+
+Events inside a phase (a wall, the phase's end) are roots of these closed forms; the
+velocity component along an axis changes sign at most once per phase and that moment
+has a closed form too, so every wall contact is bracketed and found by safeguarded
+Newton steps. Derivation and checks: ``docs/physics.md``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+LINE, ARC, SAT = 0, 1, 2
+
+# Below this speed (m/s) the body is at rest; below this force (N) there is none.
+REST_SPEED = 1e-6
+NO_FORCE = 1e-6
+# A velocity within this sine of the force line moves along the line (1-D): its
+# sideways part is at most 2 mm/s and would drift the body by well under 1 mm.
+ONE_D_SINE = 1e-3
+# Round-off margin (m) before a position counts as beyond a wall.
+WALL_MARGIN = 1e-6
+# Stand-in for sigma = infinity (the body has come to rest).
+SIGMA_REST = 1e7
+# Iterations of the fixed-count root solvers (checked in tests/test_motion.py).
+END_ITERS = 8
+SAT_ITERS = 8
+WALL_ITERS = 8
+
+
+class Phase(NamedTuple):
+    """Constants of one phase: the motion is p0 + g*xg(q) + e*xe(q), v = g*vg(q) + e*ve(q)."""
+
+    kind: jax.Array
+    px: jax.Array
+    py: jax.Array
+    gx: jax.Array
+    gy: jax.Array
+    ex: jax.Array
+    ey: jax.Array
+    s0: jax.Array
+    """Speed at the start, m/s."""
+    alpha: jax.Array
+    """(1 + cos theta0) / 2 (ARC)."""
+    beta: jax.Array
+    """(1 - cos theta0) / 2 (ARC)."""
+    sin0: jax.Array
+    """sin theta0 >= 0 (ARC)."""
+    u0: jax.Array
+    """tan(theta0 / 2) (SAT)."""
+    a: jax.Array
+    """|F| / m, m/s^2."""
+    k: jax.Array
+    """Friction deceleration mu*g, m/s^2."""
+    a_line: jax.Array
+    """Net acceleration of a LINE phase (0: held by static friction)."""
+    vmax: jax.Array
+
+
+class PointOnPhase(NamedTuple):
+    """Where the body is at parameter q of a phase, and when."""
+
+    px: jax.Array
+    py: jax.Array
+    vx: jax.Array
+    vy: jax.Array
+    t: jax.Array
+    """Time since the phase began, s."""
+    dt_dq: jax.Array
+    """dt/dq: the speed in ARC (q = sigma), 1 in LINE and SAT (q = time)."""
+
+
+def _one_minus_exp_over(x, e):
+    """(1 - e) / x for e = exp(-x), accurate near x = 0 (Taylor series there)."""
+    small = jnp.abs(x) < 0.05
+    safe = jnp.where(small, 1.0, x)
+    series = 1.0 - x * (0.5 - x * (1.0 / 6.0 - x / 24.0))
+    return jnp.where(small, series, (1.0 - e) / safe)
+
+
+def _exp(x):
+    """exp, capped at exp(40) so that squares and products stay finite."""
+    return jnp.exp(jnp.minimum(x, 40.0))
+
+
+def atan_unit(z):
+    """arctan for z in [0, 1], in elementwise arithmetic (XLA's CPU atan is ~15x slower)."""
+    # Cephes atanf: reduce to |x| <= tan(pi/8), then an odd polynomial (error ~1e-7).
+    big = z > 0.41421356
+    x = jnp.where(big, (z - 1.0) / (z + 1.0), z)
+    zz = x * x
+    poly = (((8.05374449538e-2 * zz - 1.38776856032e-1) * zz + 1.99777106478e-1) * zz - 3.33329491539e-1) * zz * x + x
+    return jnp.where(big, jnp.pi / 4, 0.0) + poly
+
+
+def make_phase(px, py, vx, vy, fx, fy, friction_accel, mass, vmax) -> Phase:
+    """The phase the body is in at (p, v) under force (fx, fy) N."""
+    k = friction_accel
+    speed = jnp.sqrt(vx * vx + vy * vy)
+    force = jnp.sqrt(fx * fx + fy * fy)
+    moving = speed > REST_SPEED
+    has_force = force > NO_FORCE
+    inv_s = 1.0 / jnp.maximum(speed, REST_SPEED)
+    inv_f = 1.0 / jnp.maximum(force, NO_FORCE)
+    # Frame: g along the force (along the motion when there is none), e across it on
+    # the side of the velocity.
+    gx = jnp.where(has_force, fx * inv_f, jnp.where(moving, vx * inv_s, 1.0))
+    gy = jnp.where(has_force, fy * inv_f, jnp.where(moving, vy * inv_s, 0.0))
+    cos0 = jnp.clip((vx * gx + vy * gy) * inv_s, -1.0, 1.0)
+    cross = (gx * vy - gy * vx) * inv_s
+    side = jnp.where(cross >= 0.0, 1.0, -1.0)
+    ex, ey = -side * gy, side * gx
+    one_d = jnp.abs(cross) < ONE_D_SINE
+    sin0 = jnp.where(one_d, 0.0, jnp.abs(cross))
+    cos0 = jnp.where(one_d, jnp.where(cos0 >= 0.0, 1.0, -1.0), cos0)
+    a = force / mass
+    # (1 +- cos) / 2 loses its digits near cos = -+1; there alpha * beta = sin^2 / 4 gives
+    # the small one accurately (float32 round-off there once cost 5% of the speed limit).
+    half_plus = 0.5 * (1.0 + cos0)
+    half_minus = 0.5 * (1.0 - cos0)
+    quarter_sin2 = 0.25 * sin0 * sin0
+    alpha = jnp.where(cos0 >= 0.0, half_plus, quarter_sin2 / jnp.maximum(half_minus, 0.5))
+    beta = jnp.where(cos0 >= 0.0, quarter_sin2 / jnp.maximum(half_plus, 0.5), half_minus)
+    saturated = moving & (speed >= vmax * (1.0 - 1e-5)) & (a * cos0 >= k) & (cos0 > 0.0)
+    kind = jnp.where(moving, jnp.where(saturated, SAT, ARC), LINE).astype(jnp.int32)
+    u0 = sin0 / jnp.maximum(1.0 + cos0, 1e-12)
+    a_line = jnp.maximum(a - k, 0.0)
+    return Phase(kind, px, py, gx, gy, ex, ey, speed, alpha, beta, sin0, u0, a, k, a_line, vmax)
+
+
+def _arc(ph: Phase, sigma):
+    """ARC at sigma: (xg, xe, vg, ve, t, s)."""
+    a, k, s0, al, be = ph.a, ph.k, ph.s0, ph.alpha, ph.beta
+    e1 = _exp(-(k - a) * sigma)
+    e2 = _exp(-(k + a) * sigma)
+    e3 = jnp.sqrt(e1 * e2)
+    vg = s0 * (al * e1 - be * e2)
+    ve = s0 * ph.sin0 * e3
+    s = s0 * (al * e1 + be * e2)
+    t = s0 * sigma * (al * _one_minus_exp_over((k - a) * sigma, e1) + be * _one_minus_exp_over((k + a) * sigma, e2))
+    xg = s0 * s0 * sigma * (
+        al * al * _one_minus_exp_over(2.0 * (k - a) * sigma, e1 * e1)
+        - be * be * _one_minus_exp_over(2.0 * (k + a) * sigma, e2 * e2)
+    )
+    xe = s0 * s0 * ph.sin0 * sigma * (
+        al * _one_minus_exp_over((2.0 * k - a) * sigma, e1 * e3) + be * _one_minus_exp_over((2.0 * k + a) * sigma, e2 * e3)
+    )
+    return xg, xe, vg, ve, t, s
+
+
+def _arc_time_speed(ph: Phase, sigma):
+    """ARC time and speed at sigma (the part the root solvers need)."""
+    a, k, s0, al, be = ph.a, ph.k, ph.s0, ph.alpha, ph.beta
+    e1 = _exp(-(k - a) * sigma)
+    e2 = _exp(-(k + a) * sigma)
+    t = s0 * sigma * (al * _one_minus_exp_over((k - a) * sigma, e1) + be * _one_minus_exp_over((k + a) * sigma, e2))
+    return t, s0 * (al * e1 + be * e2), e1, e2
+
+
+def _sat(ph: Phase, tau):
+    """SAT at time tau: (xg, xe, vg, ve)."""
+    vmax, a = ph.vmax, jnp.maximum(ph.a, 1e-12)
+    u0 = ph.u0
+    u1 = u0 * jnp.exp(-a / vmax * tau)
+    q0, q1 = 1.0 + u0 * u0, 1.0 + u1 * u1
+    r = vmax * vmax / a
+    xg = vmax * tau + r * jnp.log(q1 / q0)
+    xe = 2.0 * r * atan_unit((u0 - u1) / (1.0 + u0 * u1))
+    return xg, xe, vmax * (1.0 - u1 * u1) / q1, vmax * 2.0 * u1 / q1
+
+
+def _line(ph: Phase, tau):
+    """LINE at time tau: (xg, vg)."""
+    acc = ph.a_line
+    t_sat = ph.vmax / jnp.maximum(acc, 1e-12)
+    tr = jnp.minimum(tau, t_sat)
+    return 0.5 * acc * tr * tr + ph.vmax * (tau - tr), acc * tr
+
+
+def point_on(ph: Phase, q) -> PointOnPhase:
+    """The body's state at parameter q of phase ph."""
+    axg, axe, avg, ave, at, a_s = _arc(ph, jnp.where(ph.kind == ARC, q, 0.0))
+    sxg, sxe, svg, sve = _sat(ph, jnp.where(ph.kind == SAT, q, 0.0))
+    lxg, lvg = _line(ph, jnp.where(ph.kind == LINE, q, 0.0))
+    is_arc, is_sat = ph.kind == ARC, ph.kind == SAT
+    xg = jnp.where(is_arc, axg, jnp.where(is_sat, sxg, lxg))
+    xe = jnp.where(is_arc, axe, jnp.where(is_sat, sxe, 0.0))
+    vg = jnp.where(is_arc, avg, jnp.where(is_sat, svg, lvg))
+    ve = jnp.where(is_arc, ave, jnp.where(is_sat, sve, 0.0))
+    t = jnp.where(is_arc, at, q)
+    dt_dq = jnp.where(is_arc, a_s, 1.0)
+    return PointOnPhase(
+        ph.px + ph.gx * xg + ph.ex * xe,
+        ph.py + ph.gy * xg + ph.ey * xe,
+        ph.gx * vg + ph.ex * ve,
+        ph.gy * vg + ph.ey * ve,
+        t,
+        dt_dq,
+    )
+
+
+def _warp_rate(ph: Phase):
+    """Rate lambda of the time-like parameter w = expm1(lambda sigma) / lambda (ARC), else 0.
+
+    In sigma = int dt / s a stopping body runs off to infinity and a fast one crawls;
+    w tracks the dominant exponential of t(sigma) instead (t is exactly linear in w for
+    straight braking, nearly so elsewhere), so root finding in w behaves as in time.
+    """
+    lam = jnp.where(ph.alpha > 0.0, ph.a - ph.k, -(ph.k + ph.a))
+    return jnp.where(ph.kind == ARC, lam, 0.0)
+
+
+def to_warped(ph: Phase, q):
+    """Phase parameter q -> time-like parameter w."""
+    lam = _warp_rate(ph)
+    x = lam * q
+    small = jnp.abs(x) < 1e-4
+    return jnp.where(small, q * (1.0 + 0.5 * x), jnp.expm1(x) / jnp.where(small, 1.0, lam))
+
+
+def from_warped(ph: Phase, w):
+    """Time-like parameter w -> phase parameter q (capped at SIGMA_REST)."""
+    lam = _warp_rate(ph)
+    x = lam * w
+    small = jnp.abs(x) < 1e-4
+    q = jnp.where(small, w * (1.0 - 0.5 * x), jnp.log1p(jnp.maximum(x, -1.0)) / jnp.where(small, 1.0, lam))
+    return jnp.minimum(jnp.where(jnp.isfinite(q), q, SIGMA_REST), SIGMA_REST)
+
+
+class PhaseEnd(NamedTuple):
+    """Where a phase ends within the time left: its parameter and duration."""
+
+    q: jax.Array
+    time: jax.Array
+    """Time the phase lasts (<= the time left)."""
+
+
+def _arc_sigma(ph: Phase, time_left):
+    """ARC parameter sigma at which ``time_left`` has passed (SIGMA_REST once at rest), and whether it stopped."""
+    a, k, s0, al, be = ph.a, ph.k, ph.s0, ph.alpha, ph.beta
+    # ARC. A body that stops: friction beats the force (a < k), or it moves straight
+    # against the force (alpha = 0) and stops before turning round.
+    stops = (al <= 0.0) | (a < k)
+    dk_minus = jnp.where(a < k, k - a, 1.0)
+    t_stop = s0 * (jnp.where((al > 0.0) & (a < k), al / dk_minus, 0.0) + be / (k + a))
+    t_stop = jnp.where(stops, t_stop, jnp.inf)
+    stopped = stops & (time_left >= t_stop)
+    # Near a stop (t_stop < 2 * time_left), solve log(time to stop) = log(t_stop - T):
+    # a log-sum of decaying exponentials, convex, so Newton from sigma = 0 rises
+    # monotonically to the root. Elsewhere solve t(sigma) = T directly: concave when
+    # a <= k (monotone from 0 as well), and with a bracket [0, hi] when a > k.
+    near_stop = stops & ~stopped & (t_stop < 2.0 * time_left)
+    log_target = jnp.log(jnp.maximum(t_stop - time_left, 1e-30))
+    grows = (a > k) & (al > 0.0)
+    # When a > k, t(sigma) lies between the growing term alone and the growing term
+    # plus the whole decaying one: both invert in closed form and bracket the root.
+    dk_plus = jnp.where(grows, a - k, 1.0)
+    decaying = s0 * be / (k + a)
+
+    def grow_inverse(time):
+        ratio = dk_plus * time / jnp.maximum(s0 * al, 1e-30)
+        exact = jnp.log1p(ratio) / dk_plus
+        return jnp.where(ratio < 1e-4, time / jnp.maximum(s0 * al, 1e-30) * (1.0 - 0.5 * ratio), exact)
+
+    hi = jnp.where(grows, grow_inverse(time_left), SIGMA_REST)
+    lo = jnp.where(grows, grow_inverse(jnp.maximum(time_left - decaying, 0.0)), 0.0)
+    # Start from the upper end where the growing term dominates (t convex there, so
+    # Newton falls monotonically); from 0 where t is still concave.
+    sigma = jnp.where(grows & (time_left > decaying), hi, 0.0)
+    def newton(_, carry):
+        sigma, lo, hi = carry
+        t, s, e1, e2 = _arc_time_speed(ph, sigma)
+        s = jnp.maximum(s, 1e-30)
+        rest = s0 * (jnp.where((al > 0.0) & (a < k), al * e1 / dk_minus, 0.0) + be * e2 / (k + a))
+        step_stop = (jnp.log(jnp.maximum(rest, 1e-30)) - log_target) * rest / s
+        step_t = (time_left - t) / s
+        lo = jnp.where(t <= time_left, jnp.maximum(lo, sigma), lo)
+        hi = jnp.where(t >= time_left, jnp.minimum(hi, sigma), hi)
+        new = sigma + jnp.where(near_stop, step_stop, step_t)
+        bad = grows & ~((new >= lo) & (new <= hi))
+        return jnp.where(bad, 0.5 * (lo + hi), jnp.maximum(new, 0.0)), lo, hi
+
+    # A loop, not unrolled: the compiled program stays small (compile time).
+    sigma, _, _ = jax.lax.fori_loop(0, END_ITERS, newton, (sigma, lo, hi))
+    return jnp.where(stopped, SIGMA_REST, sigma), stopped
+
+
+def param_at_time(ph: Phase, time):
+    """Phase parameter q at which ``time`` has passed since the phase began."""
+    sigma, _ = _arc_sigma(ph, time)
+    return jnp.where(ph.kind == ARC, sigma, time)
+
+
+def phase_end(ph: Phase, time_left) -> PhaseEnd:
+    """End of the phase: the time left runs out, the body stops, or it reaches the limit."""
+    a, k, s0, al, be = ph.a, ph.k, ph.s0, ph.alpha, ph.beta
+    is_arc = ph.kind == ARC
+    sigma, stopped = _arc_sigma(ph, time_left)
+    t_stop = s0 * (jnp.where((al > 0.0) & (a < k), al / jnp.where(a < k, k - a, 1.0), 0.0) + be / (k + a))
+    t_end, s_end, _, _ = _arc_time_speed(ph, sigma)
+    # The speed limit: s(sigma) = vmax on the rising branch. log s is a log-sum of
+    # exponentials (convex), so Newton from the right (sigma_end) falls monotonically
+    # onto the root.
+    hits_limit = (a > k) & ~stopped & (s_end > ph.vmax)
+    log_vmax = jnp.log(ph.vmax)
+    sig_s = sigma
+    def limit_newton(_, sig_s):
+        _, s, e1, e2 = _arc_time_speed(ph, sig_s)
+        slope = s0 * ((a - k) * al * e1 - (k + a) * be * e2) / jnp.maximum(s, 1e-30)
+        return sig_s - (jnp.log(jnp.maximum(s, 1e-30)) - log_vmax) / jnp.maximum(slope, 1e-12)
+
+    sig_s = jax.lax.fori_loop(0, SAT_ITERS, limit_newton, sigma)
+    sig_s = jnp.clip(sig_s, 0.0, sigma)
+    t_s, _, _, _ = _arc_time_speed(ph, sig_s)
+    arc_q = jnp.where(hits_limit, sig_s, sigma)
+    # A body that stops under a force within static friction stays put: the phase
+    # takes all the time left. A stopped body whose force beats friction (it moved
+    # straight against the force) ends the phase at rest and starts a LINE.
+    arc_time = jnp.where(hits_limit, t_s, jnp.where(stopped, jnp.where(a <= k, time_left, t_stop), jnp.minimum(t_end, time_left)))
+    q = jnp.where(is_arc, arc_q, time_left)
+    return PhaseEnd(q, jnp.where(is_arc, arc_time, time_left))
+
+
+def axis_turning_point(ph: Phase, gi, ei, q_end):
+    """Parameter in (0, q_end) where the velocity along axis (gi, ei) changes sign, else q_end."""
+    a = jnp.maximum(ph.a, 1e-12)
+    sgn = jnp.where(gi >= 0.0, 1.0, -1.0)
+    abs_g = jnp.maximum(jnp.abs(gi), 1e-12)
+    # ARC: v_axis = 0 where exp(a sigma) = sin0 (1 - sgn e) / (2 alpha |g|).
+    y = ph.sin0 * (1.0 - sgn * ei) / jnp.maximum(2.0 * ph.alpha * abs_g, 1e-30)
+    q_arc = jnp.log(jnp.maximum(y, 1e-30)) / a
+    ok_arc = (ph.sin0 > 0.0) & (y > 1.0) & (ph.a > NO_FORCE / 1e3)
+    # SAT: v_axis = 0 where u = (e + sgn) / g, reached at tau = vmax/a * log(u0 / u).
+    u_star = (ei + sgn) / jnp.where(jnp.abs(gi) > 1e-12, gi, 1e-12)
+    q_sat = ph.vmax / a * jnp.log(jnp.maximum(ph.u0, 1e-30) / jnp.maximum(u_star, 1e-30))
+    ok_sat = (u_star > 0.0) & (u_star < ph.u0)
+    q = jnp.where(ph.kind == ARC, jnp.where(ok_arc, q_arc, q_end), jnp.where(ph.kind == SAT, jnp.where(ok_sat, q_sat, q_end), q_end))
+    return jnp.where((q > 0.0) & (q < q_end), q, q_end)
+
+
+def _axis_accel(ph: Phase, pt: PointOnPhase, n):
+    """Acceleration along the unit axis n = (1, 0) or (0, 1) at a point of the phase."""
+    speed = jnp.sqrt(pt.vx * pt.vx + pt.vy * pt.vy)
+    gi = n[0] * ph.gx + n[1] * ph.gy
+    v_axis = n[0] * pt.vx + n[1] * pt.vy
+    inv_s = 1.0 / jnp.maximum(speed, REST_SPEED)
+    arc = ph.a * gi - ph.k * v_axis * inv_s
+    # At the limit only the force across the velocity acts (it turns the velocity).
+    along = (ph.gx * pt.vx + ph.gy * pt.vy) * inv_s
+    sat = ph.a * (gi - along * v_axis * inv_s)
+    return jnp.where(ph.kind == ARC, arc, jnp.where(ph.kind == SAT, sat, ph.a_line * gi))
+
+
+def _axis(pt: PointOnPhase, n):
+    """(position, velocity) along the unit axis n = (1, 0) or (0, 1)."""
+    return n[0] * pt.px + n[1] * pt.py, n[0] * pt.vx + n[1] * pt.vy
+
+
+# The two axes as unit vectors: the axis code takes them as data.
+_AXES = ((1.0, 0.0), (0.0, 1.0))
+
+
+def _axes():
+    return jnp.asarray(_AXES, jnp.float32)
+
+
+def _leaves_along(ph: Phase, q_end, half, end: PointOnPhase, n):
+    gi, ei = n[0] * ph.gx + n[1] * ph.gy, n[0] * ph.ex + n[1] * ph.ey
+    q_turn = axis_turning_point(ph, gi, ei, q_end)
+    x_turn, _ = _axis(point_on(ph, q_turn), n)
+    x_end, _ = _axis(end, n)
+    return (jnp.abs(x_turn) > half + WALL_MARGIN) | (jnp.abs(x_end) > half + WALL_MARGIN)
+
+
+def leaves_world(ph: Phase, q_end, half, end: PointOnPhase):
+    """Whether the path over (0, q_end] leaves [-half, half]^2 (``end`` is the point at q_end)."""
+    axes = _axes()
+    return _leaves_along(ph, q_end, half, end, axes[0]) | _leaves_along(ph, q_end, half, end, axes[1])
+
+
+def wall_contacts(ph: Phase, q_end, half, end: PointOnPhase):
+    """``wall_contact`` along x and along y: (q (2,), wall (2,))."""
+    axes = _axes()
+    (qx, wx), (qy, wy) = (_wall_contact(ph, q_end, half, axes[i], end) for i in (0, 1))
+    return jnp.stack([qx, qy]), jnp.stack([wx, wy])
+
+
+def wall_contact(ph: Phase, q_end, half, axis: int, end: PointOnPhase):
+    """First parameter in (0, q_end] where the path leaves [-half, half] along axis 0/1, else inf.
+
+    ``end`` is the point at q_end. The axis velocity changes sign at most once per phase
+    (closed form, ``axis_turning_point``), so the first crossing is bracketed on a
+    monotone stretch; a constant-acceleration prediction starts safeguarded Newton steps.
+    Returns (q, wall position).
+    """
+    return _wall_contact(ph, q_end, half, _axes()[axis], end)
+
+
+def _wall_contact(ph: Phase, q_end, half, n, end: PointOnPhase):
+    gi, ei = n[0] * ph.gx + n[1] * ph.gy, n[0] * ph.ex + n[1] * ph.ey
+    p0 = n[0] * ph.px + n[1] * ph.py
+    q_turn = axis_turning_point(ph, gi, ei, q_end)
+    x_turn, _ = _axis(point_on(ph, q_turn), n)
+    x_end, _ = _axis(end, n)
+    # A body resting on or sliding along a wall is not leaving it (round-off margin).
+    out_turn = jnp.abs(x_turn) > half + WALL_MARGIN
+    out_end = jnp.abs(x_end) > half + WALL_MARGIN
+    # The path is monotone along the axis on [0, q_turn] and on [q_turn, q_end].
+    lo = jnp.where(out_turn, 0.0, q_turn)
+    hi = jnp.where(out_turn, q_turn, q_end)
+    x_hi = jnp.where(out_turn, x_turn, x_end)
+    crosses = out_turn | out_end
+    wall = jnp.where(x_hi > 0.0, half, -half)
+    side = jnp.where(wall > 0.0, 1.0, -1.0)
+    # Start from the contact time predicted by the quadratic (constant acceleration)
+    # model at the bracket's inner end, then Newton steps kept inside the shrinking
+    # bracket.
+    start = point_on(ph, lo)
+    x0, v0 = _axis(start, n)
+    acc0 = _axis_accel(ph, start, n)
+    dist = (wall - x0) * side
+    vel = v0 * side
+    acc = acc0 * side
+    disc = vel * vel + 2.0 * acc * dist
+    reach = 2.0 * dist / jnp.maximum(vel + jnp.sqrt(jnp.maximum(disc, 0.0)), 1e-12)
+    tau = jnp.where(disc >= 0.0, reach, -vel / jnp.where(acc != 0.0, acc, -1e-12))
+    q = jnp.clip(lo + tau / jnp.maximum(start.dt_dq, 1e-30), lo, hi)
+    def newton(_, carry):
+        q, lo, hi = carry
+        pt = point_on(ph, q)
+        x, v = _axis(pt, n)
+        g = (x - wall) * side  # > 0 outside
+        hi = jnp.where(g >= 0.0, q, hi)
+        lo = jnp.where(g < 0.0, q, lo)
+        slope = v * pt.dt_dq
+        new = q - (x - wall) / jnp.where(jnp.abs(slope) > 1e-20, slope, 1e-20)
+        inside = (new >= lo) & (new <= hi)
+        return jnp.where(g == 0.0, q, jnp.where(inside, new, 0.5 * (lo + hi))), lo, hi
+
+    q, _, _ = jax.lax.fori_loop(0, WALL_ITERS, newton, (q, lo, hi))
+    # The caller puts the body exactly on the wall at this parameter.
+    return jnp.where(crosses, q, jnp.inf), wall
