@@ -33,8 +33,9 @@ LINE, ARC, SAT = 0, 1, 2
 # Below this speed (m/s) the body is at rest; below this force (N) there is none.
 REST_SPEED = 1e-6
 NO_FORCE = 1e-6
-# A velocity within this sine of the force line moves along the line (1-D): its
-# sideways part is at most 2 mm/s and would drift the body by well under 1 mm.
+# A force within this sine of the velocity's line acts along that line (1-D): the
+# dropped sideways part is under 1e-3 |F| (7 mm/s^2 at most), a drift under 3.5 mm
+# even over a whole 1 s step, and far less over the usual short ones.
 ONE_D_SINE = 1e-3
 # Round-off margin (m) before a position counts as beyond a wall.
 WALL_MARGIN = 1e-6
@@ -126,11 +127,19 @@ def make_phase(px, py, vx, vy, fx, fy, friction_accel, mass, vmax) -> Phase:
     gy = jnp.where(has_force, fy * inv_f, jnp.where(moving, vy * inv_s, 0.0))
     cos0 = jnp.clip((vx * gx + vy * gy) * inv_s, -1.0, 1.0)
     cross = (gx * vy - gy * vx) * inv_s
+    one_d = moving & (jnp.abs(cross) < ONE_D_SINE)
+    # Nearly (anti)parallel: the motion is 1-D along the velocity's line, so the force
+    # line is turned onto it (by < 1e-3 rad). Turning the velocity onto the force line
+    # instead once pointed a body sliding along a wall into it: a contact at once, a
+    # zero-length phase, again and again, and the body froze for the whole step.
+    sign0 = jnp.where(cos0 >= 0.0, 1.0, -1.0)
+    gx = jnp.where(one_d, sign0 * vx * inv_s, gx)
+    gy = jnp.where(one_d, sign0 * vy * inv_s, gy)
+    cross = jnp.where(one_d, 0.0, cross)
     side = jnp.where(cross >= 0.0, 1.0, -1.0)
     ex, ey = -side * gy, side * gx
-    one_d = jnp.abs(cross) < ONE_D_SINE
     sin0 = jnp.where(one_d, 0.0, jnp.abs(cross))
-    cos0 = jnp.where(one_d, jnp.where(cos0 >= 0.0, 1.0, -1.0), cos0)
+    cos0 = jnp.where(one_d, sign0, cos0)
     a = force / mass
     # (1 +- cos) / 2 loses its digits near cos = -+1; there alpha * beta = sin^2 / 4 gives
     # the small one accurately (float32 round-off there once cost 5% of the speed limit).

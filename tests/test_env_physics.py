@@ -109,6 +109,29 @@ def test_sliding_along_wall_feels_only_tangential_force():
     np.testing.assert_allclose(np.asarray(vel), [0.0, 0.0], atol=1e-6)
 
 
+@pytest.mark.parametrize(
+    "start, velocity, force",
+    [
+        ((0.48, 1.0), (0.5135, 0.0), (-30.0, -0.02)),
+        ((-1.0, 0.3), (0.0, -0.6), (0.015, 25.0)),
+        ((0.2, -1.0), (-0.7, 0.0), (20.0, 0.01)),
+        ((1.0, 0.0), (0.0, 0.4), (-0.01, -10.0)),
+    ],
+)
+def test_sliding_along_wall_brakes_under_a_nearly_opposite_force(start, velocity, force):
+    # Sliding along a wall, braked by a force within 1e-3 rad of straight against the
+    # motion and pulling a hair away from the wall, below static friction: a 1-D brake to
+    # rest, then it stays. (This body once froze for the whole step: the 1-D motion was
+    # put on the force's line, which pointed into the wall, and each phase ended at once.)
+    start, velocity, force = (np.array(x) for x in (start, velocity, force))
+    speed = np.linalg.norm(velocity)
+    dist, end_speed, _ = brake(speed, np.linalg.norm(force) / P.mass + FRICTION / P.mass, 0.3)
+    pos, vel = SIM(P, start, velocity, force, 0.3)
+    np.testing.assert_allclose(np.asarray(pos), start + dist * velocity / speed, atol=1e-4)
+    np.testing.assert_allclose(np.asarray(vel), np.zeros(2), atol=1e-4)
+    assert end_speed == 0.0
+
+
 def random_cases(seed, n):
     rng = np.random.default_rng(seed)
     pos = rng.uniform(-1, 1, (n, 2))
