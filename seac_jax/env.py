@@ -272,9 +272,9 @@ def _phase_finish(params: EnvParams, piece: _Piece, core: _PhaseCore, goal, obst
         # goal) ends the step there.
         n = _CHORDS
         w_cut = motion.to_warped(ph, q_cut)
-        fractions = jnp.arange(1, n, dtype=jnp.float32) / n
-        inner = jax.vmap(lambda fr: motion.point_on(ph, motion.from_warped(ph, w_cut * fr)))(fractions)
-        pts = [jax.tree.map(lambda x, j=j: x[j], inner) for j in range(n - 1)] + [last]
+        # A Python loop, not a vmap over the fractions: slicing an inner batch axis
+        # made XLA's CPU code ~10x slower here.
+        pts = [motion.point_on(ph, motion.from_warped(ph, w_cut * (j / n))) for j in range(1, n)] + [last]
         hit_code = zero_i
         hit_x, hit_y, hit_vx, hit_vy, hit_t = px, py, vx, vy, piece.event_time
         x0, y0, u0, w0, t0 = px, py, vx, vy, jnp.zeros_like(px)
