@@ -8,9 +8,14 @@ Runs a simple goal-seeking policy (so that tasks finish and auto-reset happens) 
 * ``minimal_jax``: the task with one explicit Euler step per action (friction, speed
   limit, walls, end-point crash and goal tests, reward, observation, time limit, fresh
   uniform tasks), no event solving: what exact physics costs is the gap.
-* ``minimal_numpy``: the same minimal task vectorised in NumPy.
+* ``minimal_numpy``: the same minimal task vectorised in NumPy (one core).
 
-Usage: ``python -m benchmarks.env_throughput [--out results/env_throughput.json]``.
+The JAX versions run with the envs split over the local devices (``seac_jax.devices``;
+run as a script, JAX gets one CPU device per core), each device stepping its share in
+its own single-core program; ``exact`` is also timed on one device alone, so what the
+second core adds is visible. A batch that does not split evenly runs on one device.
+
+Usage: ``python -m benchmarks.env_throughput [--out results/env_throughput.json] [--devices N]``.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from benchmarks.results_io import write_result
+from seac_jax.devices import env_mesh, over_devices, shard_envs, use_cpu_cores
 from seac_jax.env import EnvParams, PointMassEnv, auto_reset_batch
 
 BATCH_SIZES = (1, 16, 256, 1024, 4096, 16384, 65536)
@@ -50,8 +56,8 @@ def time_scan(run, state, steps_per_call: int, num_envs: int, min_seconds: float
     return calls * steps_per_call * num_envs / elapsed, compile_s
 
 
-def exact_env_runner(num_envs: int, steps: int, params: EnvParams):
-    """Jitted scan of ``steps`` auto-reset steps of PointMassEnv over ``num_envs``."""
+def exact_env_runner(num_envs: int, steps: int, params: EnvParams, num_devices: int = 1):
+    """Jitted scan of ``steps`` auto-reset steps of PointMassEnv over ``num_envs``, split over ``num_devices``."""
     env = PointMassEnv(params)
 
     def body(states, _):
@@ -59,9 +65,10 @@ def exact_env_runner(num_envs: int, steps: int, params: EnvParams):
         return auto_reset_batch(env, states, actions), None
 
     # No donation: a fresh state shares one buffer between obs and final_obs.
-    run = jax.jit(lambda s: jax.lax.scan(body, s, None, steps)[0])
+    mesh = env_mesh(num_devices)
+    run = over_devices(lambda s: jax.lax.scan(body, s, None, steps)[0], mesh)
     states = jax.vmap(env.reset)(jax.random.split(jax.random.key(0), num_envs))
-    return run, states
+    return run, shard_envs(states, mesh)
 
 
 class MinimalState(NamedTuple):
@@ -76,6 +83,7 @@ class MinimalState(NamedTuple):
     reward: jax.Array
     done: jax.Array
     key: jax.Array
+    """One key per device (shape (devices,)): each draws its own fresh tasks."""
 
 
 # The task's constants (EnvParams defaults), written out for the minimal versions.
@@ -86,7 +94,7 @@ def _minimal_obs(xp, pos, obstacle, goal, vel, duration, force):
     return xp.concatenate([pos, obstacle, goal, vel / _VMAX, duration[:, None], force / _FORCE], axis=1)
 
 
-def minimal_jax_runner(num_envs: int, steps: int):
+def minimal_jax_runner(num_envs: int, steps: int, num_devices: int = 1):
     """The task in JAX with one Euler step per action: friction against the velocity, the
     speed-magnitude limit, walls (clip), end-point crash and goal tests, the reward, the
     11-number observation, the time limit and fresh uniform tasks on reset; no event
@@ -110,7 +118,7 @@ def minimal_jax_runner(num_envs: int, steps: int):
         distance = jnp.sqrt(jnp.sum((pos - s.goal) ** 2, axis=1))
         reward = jnp.where(reached, 100.0, jnp.where(crashed, -100.0, -distance)) - 1.0 - duration
         done = reached | crashed | (n_steps >= _MAX_STEPS)
-        key, sub = jax.random.split(s.key)
+        key, sub = jax.random.split(s.key[0])
         fresh = jax.random.uniform(sub, (3,) + pos.shape, minval=-1.0, maxval=1.0)
         d = done[:, None]
         pos = jnp.where(d, fresh[0], pos)
@@ -119,9 +127,10 @@ def minimal_jax_runner(num_envs: int, steps: int):
         obstacle = jnp.where(d, fresh[2], s.obstacle)
         n_steps = jnp.where(done, 0, n_steps)
         obs = _minimal_obs(jnp, pos, obstacle, goal, vel, duration, force)
-        return MinimalState(pos, vel, goal, obstacle, n_steps, obs, reward, done, key), None
+        return MinimalState(pos, vel, goal, obstacle, n_steps, obs, reward, done, key[None]), None
 
-    run = jax.jit(lambda s: jax.lax.scan(step, s, None, steps)[0], donate_argnums=0)
+    mesh = env_mesh(num_devices)
+    run = over_devices(lambda s: jax.lax.scan(step, s, None, steps)[0], mesh, donate=True)
     k1, k2, k3 = jax.random.split(jax.random.key(1), 3)
     pos = jax.random.uniform(k1, (num_envs, 2), minval=-1, maxval=1)
     state = MinimalState(
@@ -133,9 +142,9 @@ def minimal_jax_runner(num_envs: int, steps: int):
         jnp.zeros((num_envs, 11)),
         jnp.zeros((num_envs,)),
         jnp.zeros((num_envs,), bool),
-        jax.random.key(2),
+        jax.random.split(jax.random.key(2), num_devices),
     )
-    return run, state
+    return run, shard_envs(state, mesh)
 
 
 def minimal_numpy_steps_per_s(num_envs: int, min_seconds: float) -> float:
@@ -183,35 +192,58 @@ def main(argv=None) -> dict:
     parser.add_argument("--sizes", type=int, nargs="+", default=list(BATCH_SIZES))
     parser.add_argument("--steps", type=int, default=100, help="env steps per jitted call")
     parser.add_argument("--min-seconds", type=float, default=2.0)
+    parser.add_argument(
+        "--devices", type=int, default=0,
+        help="devices to split the envs over (default 0: one CPU device per core, or all there are once JAX has started)",
+    )
     args = parser.parse_args(argv)
     bad = [n for n in args.sizes if n <= 0]
-    if bad or args.steps <= 0 or not args.min_seconds > 0:
-        parser.error(f"sizes, --steps and --min-seconds must be positive (got sizes={args.sizes}, steps={args.steps}, min_seconds={args.min_seconds})")
+    if bad or args.steps <= 0 or not args.min_seconds > 0 or args.devices < 0:
+        parser.error(
+            f"sizes, --steps and --min-seconds must be positive and --devices >= 0 (got sizes={args.sizes}, "
+            f"steps={args.steps}, min_seconds={args.min_seconds}, devices={args.devices})"
+        )
+    available = use_cpu_cores(args.devices or None)
+    if args.devices > available:
+        parser.error(f"--devices {args.devices}: JAX has {available} devices here (it had started before they could be added)")
+    devices = args.devices or available
 
     params = EnvParams()
     rows = []
-    print(f"{'envs':>7} {'exact M/s':>10} {'minimal JAX M/s':>16} {'minimal NumPy M/s':>18} {'exact/NumPy':>12}")
+    print(f"{'envs':>7} {'devices':>7} {'exact M/s':>10} {'exact 1-dev':>11} {'minimal JAX M/s':>16} {'minimal NumPy M/s':>18} {'exact/NumPy':>12}")
     for n in args.sizes:
-        run, state = exact_env_runner(n, args.steps, params)
+        used = devices if n % devices == 0 else 1
+        run, state = exact_env_runner(n, args.steps, params, used)
         exact, exact_compile = time_scan(run, state, args.steps, n, args.min_seconds)
-        run, state = minimal_jax_runner(n, args.steps)
+        if used > 1:
+            run, state = exact_env_runner(n, args.steps, params, 1)
+            exact_one, _ = time_scan(run, state, args.steps, n, args.min_seconds)
+        else:
+            exact_one = exact
+        run, state = minimal_jax_runner(n, args.steps, used)
         minimal, _ = time_scan(run, state, args.steps, n, args.min_seconds)
         numpy_rate = minimal_numpy_steps_per_s(n, args.min_seconds)
         rows.append(
             dict(
                 num_envs=n,
+                devices=used,
                 exact_steps_per_s=exact,
+                exact_one_device_steps_per_s=exact_one,
                 exact_compile_s=exact_compile,
                 minimal_jax_steps_per_s=minimal,
                 minimal_numpy_steps_per_s=numpy_rate,
                 exact_over_numpy=exact / numpy_rate,
             )
         )
-        print(f"{n:>7} {exact / 1e6:>10.3f} {minimal / 1e6:>16.3f} {numpy_rate / 1e6:>18.3f} {exact / numpy_rate:>12.2f}")
+        print(
+            f"{n:>7} {used:>7} {exact / 1e6:>10.3f} {exact_one / 1e6:>11.3f} {minimal / 1e6:>16.3f} "
+            f"{numpy_rate / 1e6:>18.3f} {exact / numpy_rate:>12.2f}"
+        )
     result = dict(
         benchmark="env_throughput",
         substeps=params.substeps,
         steps_per_call=args.steps,
+        num_devices=devices,
         rows=rows,
     )
     return write_result(args.out, result)

@@ -14,8 +14,11 @@ def test_env_throughput_writes_rows(tmp_path):
     result = json.loads(out.read_text())
     assert [row["num_envs"] for row in result["rows"]] == [4, 32]
     for row in result["rows"]:
-        for key in ("exact_steps_per_s", "minimal_jax_steps_per_s", "minimal_numpy_steps_per_s", "exact_over_numpy"):
+        for key in ("exact_steps_per_s", "exact_one_device_steps_per_s", "minimal_jax_steps_per_s", "minimal_numpy_steps_per_s", "exact_over_numpy"):
             assert math.isfinite(row[key]) and row[key] > 0
+        # tests/conftest.py gives JAX 2 CPU devices: even batches are split over both.
+        assert row["devices"] == 2
+    assert result["num_devices"] == 2
     assert result["cpu_count"] >= 1 and result["jax_version"]
 
 

@@ -169,8 +169,8 @@ def test_2d_matches_fine_float64_integration(random_2d):
     assert np.median(pos_err) <= 1e-3, np.median(pos_err)
     assert pos_err.max() <= 2e-2, pos_err.max()
     assert vel_err.max() <= 5e-2, vel_err.max()
-    # ... and what the exact phases reach (measured: median 0.003 mm, worst 0.14 mm,
-    # 0.002 m/s), with margin: a regression to an approximate integrator fails here.
+    # ... and what the exact phases reach (measured: median 0.0025 mm, worst 0.043 mm,
+    # 0.0004 m/s), with margin: a regression to an approximate integrator fails here.
     assert np.median(pos_err) <= 2e-5, np.median(pos_err)
     assert pos_err.max() <= 2e-3, pos_err.max()
     assert vel_err.max() <= 1e-2, vel_err.max()
