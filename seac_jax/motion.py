@@ -42,8 +42,8 @@ WALL_MARGIN = 1e-6
 # Stand-in for sigma = infinity (the body has come to rest).
 SIGMA_REST = 1e7
 # Iterations of the fixed-count root solvers (checked in tests/test_motion.py).
-END_ITERS = 8
-SAT_ITERS = 8
+END_ITERS = 4
+SAT_ITERS = 5
 WALL_ITERS = 8
 
 
@@ -291,16 +291,25 @@ def _arc_sigma(ph: Phase, time_left):
 
     hi = jnp.where(grows, grow_inverse(time_left), SIGMA_REST)
     lo = jnp.where(grows, grow_inverse(jnp.maximum(time_left - decaying, 0.0)), 0.0)
-    # Start from the upper end where the growing term dominates (t convex there, so
-    # Newton falls monotonically); from 0 where t is still concave.
-    sigma = jnp.where(grows & (time_left > decaying), hi, 0.0)
+    # Where the growing term dominates, start from the end of the bracket that misses
+    # the target by less: t(lo) = T - D e2(lo) and t(hi) = T + D (1 - e2(hi)), D the
+    # decaying term's whole contribution. Elsewhere start from 0 (t still concave).
+    miss_lo = decaying * _exp(-(k + a) * lo)
+    miss_hi = decaying * (1.0 - _exp(-(k + a) * hi))
+    sigma = jnp.where(grows & (time_left > decaying), jnp.where(miss_lo < miss_hi, lo, hi), 0.0)
     def newton(_, carry):
         sigma, lo, hi = carry
         t, s, e1, e2 = _arc_time_speed(ph, sigma)
         s = jnp.maximum(s, 1e-30)
         rest = s0 * (jnp.where((al > 0.0) & (a < k), al * e1 / dk_minus, 0.0) + be * e2 / (k + a))
-        step_stop = (jnp.log(jnp.maximum(rest, 1e-30)) - log_target) * rest / s
-        step_t = (time_left - t) / s
+        ds = s0 * ((a - k) * al * e1 - (k + a) * be * e2)
+        f_stop = jnp.log(jnp.maximum(rest, 1e-30)) - log_target
+        f_t = t - time_left
+        # Halley's correction (the curvature term), kept within [1/2, 2] of Newton's step.
+        h_stop = jnp.clip(-f_stop * (ds * rest + s * s) / (2.0 * s * s), -1.0, 0.5)
+        h_t = jnp.clip(f_t * ds / (2.0 * s * s), -1.0, 0.5)
+        step_stop = f_stop * rest / s / (1.0 - h_stop)
+        step_t = -f_t / s / (1.0 - h_t)
         lo = jnp.where(t <= time_left, jnp.maximum(lo, sigma), lo)
         hi = jnp.where(t >= time_left, jnp.minimum(hi, sigma), hi)
         new = sigma + jnp.where(near_stop, step_stop, step_t)
@@ -330,11 +339,21 @@ def phase_end(ph: Phase, time_left) -> PhaseEnd:
     # onto the root.
     hits_limit = (a > k) & ~stopped & (s_end > ph.vmax)
     log_vmax = jnp.log(ph.vmax)
-    sig_s = sigma
+    # The growing term alone reaches the limit no earlier (s >= s0 alpha e1): a start
+    # on the right of the root, and close to it wherever that term dominates.
+    dk_grow = jnp.where(a > k, a - k, 1.0)
+    sig_grow = jnp.log(jnp.maximum(ph.vmax / jnp.maximum(s0 * al, 1e-30), 1.0)) / dk_grow
+    sig_s = jnp.minimum(sigma, sig_grow)
     def limit_newton(_, sig_s):
         _, s, e1, e2 = _arc_time_speed(ph, sig_s)
-        slope = s0 * ((a - k) * al * e1 - (k + a) * be * e2) / jnp.maximum(s, 1e-30)
-        return sig_s - (jnp.log(jnp.maximum(s, 1e-30)) - log_vmax) / jnp.maximum(slope, 1e-12)
+        s = jnp.maximum(s, 1e-30)
+        slope = s0 * ((a - k) * al * e1 - (k + a) * be * e2) / s
+        curve = s0 * ((a - k) ** 2 * al * e1 + (k + a) ** 2 * be * e2) / s - slope * slope
+        f = jnp.log(s) - log_vmax
+        slope = jnp.maximum(slope, 1e-12)
+        # Halley's correction: the root can sit close to the minimum of log s.
+        h = jnp.clip(f * curve / (2.0 * slope * slope), -1.0, 0.5)
+        return sig_s - f / slope / (1.0 - h)
 
     sig_s = jax.lax.fori_loop(0, SAT_ITERS, limit_newton, sigma)
     sig_s = jnp.clip(sig_s, 0.0, sigma)
