@@ -50,7 +50,7 @@ _CHORDS = 4
 # second phase, <0.5% a third).
 _CHUNK_DIVISOR = 16
 # Below this batch size integrate_batch is plain vmap (compile time over speed).
-_SMALL_BATCH = 256
+_SMALL_BATCH = 128
 
 
 @struct.dataclass
@@ -388,11 +388,12 @@ def integrate_batch(params: EnvParams, pos, vel, force, duration, goal, obstacle
     whose path may touch something, and later the bodies that still have time left,
     are gathered (1/16 of the batch at a time) and only they run the rest. Each
     body's arithmetic is that of ``_integrate`` (XLA may round the separately compiled
-    code differently, ~1e-6). Batches under 256 bodies are plain vmap.
+    code differently, ~1e-6). Batches under 128 bodies are plain vmap (the gathered path
+    is faster from ~32 bodies on, but compiles ~5 s longer).
     """
     n = pos.shape[0]
     if n < _SMALL_BATCH:
-        # Too few bodies for gathering to pay; one copy of the phase code compiles faster.
+        # Few bodies: one copy of the phase code compiles ~5 s faster (tests, small runs).
         return jax.vmap(lambda p, v, f, d, g, o: _integrate(params, p, v, f, d, g, o, with_events))(pos, vel, force, duration, goal, obstacle)
     m = max(1, n // _CHUNK_DIVISOR)
     piece = jax.vmap(_start_piece)(pos, vel, duration)
