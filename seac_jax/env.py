@@ -229,7 +229,10 @@ def _phase_core(params: EnvParams, piece: _Piece, force, duration, goal, obstacl
             close = close | near(goal, params.goal_radius)
         crosses = crosses | close
     active = (time_left > _MIN_PHASE_TIME) & (piece.event == _NO_EVENT)
-    return _PhaseCore(ph, end, end_pt, crosses, active)
+    # A finished body keeps its state either way. Flagging it (a crashed body still
+    # touches the obstacle) sent it, and the padding rows of a gathered pass that copy
+    # it, through the costly solve in every later phase for nothing.
+    return _PhaseCore(ph, end, end_pt, crosses & active, active)
 
 
 def _phase_finish(params: EnvParams, piece: _Piece, core: _PhaseCore, goal, obstacle, with_events: bool, exact: bool) -> _Piece:
