@@ -18,14 +18,16 @@ import argparse
 import json
 import math
 import os
+import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 
 import jax
 import numpy as np
 
-from benchmarks import env_throughput, peers, train_throughput
+from benchmarks import peers, train_throughput
 from benchmarks.results_io import machine_info
 from benchmarks.seeds import evaluate_seeds, time_to, train_seeds
 from seac_jax import policy as policy_module
@@ -109,17 +111,32 @@ def run_algorithm(algo: str, seeds: list[int], budget_s: float, out_dir: str, ti
     }
 
 
+def _env_throughput(args: list[str], out: str | None) -> dict:
+    """``benchmarks.env_throughput`` in a process of its own; its result (also written to ``out``).
+
+    In this process JAX has started with one CPU device (training uses one), so an in-process
+    run would split no envs over the cores and report less than the benchmark run alone
+    (2026-12-14: 3.1 vs 7.5 M steps/s at 4 096 envs). A fresh process gets one device per core.
+    """
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = out or os.path.join(tmp, "env_throughput.json")
+        subprocess.run([sys.executable, "-m", "benchmarks.env_throughput", *args, "--out", os.path.abspath(path)],
+                       check=True, cwd=root)
+        with open(path) as f:
+            return json.load(f)
+
+
 def run_throughput(tiny: bool) -> dict:
     """The env and training throughput benchmarks (written to their own files too)."""
     results = {}
     if tiny:
-        results["env"] = env_throughput.main(["--sizes", "4", "32", "--steps", "5", "--min-seconds", "0.05",
-                                              "--out", os.devnull])
+        results["env"] = _env_throughput(["--sizes", "4", "32", "--steps", "5", "--min-seconds", "0.05"], None)
         results["train"] = train_throughput.main(["--tiny", "--num-envs", "8", "--algos", "sac", "eppo",
                                                   "--presets", "default", "--out", os.devnull])
     else:
-        results["env"] = env_throughput.main(["--sizes", "1", "256", "1024", "4096", "16384", "65536",
-                                              "--out", os.path.join("results", "env_throughput.json")])
+        results["env"] = _env_throughput(["--sizes", "1", "256", "1024", "4096", "16384", "65536"],
+                                         os.path.join("results", "env_throughput.json"))
         results["train"] = train_throughput.main(["--out", os.path.join("results", "train_throughput.json")])
     return results
 
@@ -333,9 +350,12 @@ def _peer_table(data: dict) -> str:
 
 def _throughput_tables(data: dict) -> str:
     env_rows = data["throughput"]["env"].get("rows", [])
-    parts = [_markdown(
-        ["envs", "exact env steps/s", "minimal JAX", "minimal NumPy", "exact / NumPy", "compile s"],
-        [[str(r["num_envs"]), _fmt(r["exact_steps_per_s"]), _fmt(r["minimal_jax_steps_per_s"]),
+    note = data["throughput"]["env"].get("note")
+    parts = [f"Env throughput: {note}."] if note else []
+    parts += [_markdown(
+        ["envs", "devices", "exact env steps/s", "exact, 1 device", "minimal JAX", "minimal NumPy", "exact / NumPy", "compile s"],
+        [[str(r["num_envs"]), str(r.get("devices", 1)), _fmt(r["exact_steps_per_s"]),
+          _fmt(r.get("exact_one_device_steps_per_s")), _fmt(r["minimal_jax_steps_per_s"]),
           _fmt(r["minimal_numpy_steps_per_s"]), _fmt(r["exact_over_numpy"], 2, "x"),
           _fmt(r.get("exact_compile_s"), 2)] for r in env_rows])]
     train_rows = data["throughput"]["train"].get("rows", [])
