@@ -18,9 +18,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from seac_jax.configs import FIXED_RATE_DURATION, default_preset, paper_preset, ppo_default_preset
+from seac_jax.configs import FIXED_RATE_DURATION, default_preset, paper_preset
 from seac_jax.env import EnvParams, PointMassEnv
-from seac_jax.sac import make_sac
+from seac_jax.algos.sac import make_sac
 
 
 class _Budget(Exception):
@@ -52,7 +52,7 @@ def _brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | No
         trainer = sac.train
         updates_per_env_step = kwargs["grad_updates_per_step"] / num_envs
     else:
-        cfg = ppo_default_preset("eppo" if elastic else "ppo")
+        cfg = default_preset("eppo" if elastic else "ppo")
         num_envs = 16 if small else cfg.num_envs
         unroll = 4 if small else cfg.unroll_length
         minibatches = 2 if small else cfg.minibatches

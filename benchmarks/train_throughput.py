@@ -11,21 +11,24 @@ preset's hidden layers.
 from __future__ import annotations
 
 import argparse
+import math
 import time
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from benchmarks.results_io import write_result
-from seac_jax.configs import OFF_POLICY, preset
-from seac_jax.ppo import make_ppo
-from seac_jax.sac import make_sac
+from seac_jax.algos import make_algorithm, spec
+from seac_jax.configs import preset
+from seac_jax.plan import step_plan
+from seac_jax.programs import make_programs
 
 
 def tiny_overrides(algo: str) -> dict:
     """Small networks and buffers for a smoke run of this benchmark."""
     small = dict(actor_widths=(8,), critic_widths=(8,), substeps=2)
-    if algo in OFF_POLICY:
+    if spec(algo).family == "sac":
         return small | dict(batch_size=8, buffer_size=64, warmup_steps=8, updates_per_step=2)
     return small | dict(unroll_length=4, minibatches=2)
 
@@ -49,11 +52,11 @@ def matmul_flop_rate(batch: int = 256, width: int = 256, repeats: int = 256, min
 
 def measure(config, iterations: int, repeats: int) -> dict:
     """Compile time and steady-state rates of one preset's training chunk."""
-    off_policy = config.algo in OFF_POLICY
-    algo = make_sac(config) if off_policy else make_ppo(config)
+    algo = make_algorithm(config)
+    programs = make_programs(algo, vmapped=False)
     hp = config.hyperparams()
-    state = jax.jit(algo.warmup, donate_argnums=0)(jax.jit(algo.init)(jax.random.key(0), hp))
-    chunk = jax.jit(algo.train_iterations, static_argnums=2, donate_argnums=0)
+    state = programs.warmup(programs.init(jax.random.key(0), hp))
+    chunk = lambda state, hp, n: programs.chunk(state, hp, np.int32(n))  # noqa: E731
     updates_before = int(state.updates)
     t0 = time.perf_counter()
     state, _ = chunk(state, hp, iterations)
@@ -64,11 +67,10 @@ def measure(config, iterations: int, repeats: int) -> dict:
         state, _ = chunk(state, hp, iterations)
     jax.block_until_ready(state)
     elapsed = time.perf_counter() - t0
-    per_iteration = config.num_envs if off_policy else config.rollout_size
-    env_steps = repeats * iterations * per_iteration
+    env_steps = repeats * iterations * step_plan(config).steps_per_iteration
     updates = (int(state.updates) - updates_before) * repeats / (repeats + 1)
     flops_per_update = float("nan")
-    if off_policy:
+    if algo.update is not None:
         cost = jax.jit(algo.update).lower(state, hp).compile().cost_analysis()
         cost = cost[0] if isinstance(cost, list) else cost
         flops_per_update = float(cost.get("flops", float("nan")))
@@ -103,13 +105,13 @@ def main(argv=None) -> dict:
         for algo in args.algos:
             config = preset(preset_name, algo, num_envs=args.num_envs, **(tiny_overrides(algo) if args.tiny else {}))
             # About a second or more of work per timed chunk.
-            iterations = max(1, 256 // config.updates_per_step) if algo in OFF_POLICY else 8
+            iterations = max(1, 256 // config.updates_per_iteration)
             row = dict(algo=algo, preset=preset_name, num_envs=args.num_envs, **measure(config, iterations, repeats=3))
             # PPO's update is not costed (NaN in the JSON): only SAC's has a FLOP target.
             row["share_of_matmul_rate"] = row["update_flop_rate"] / matmul
             rows.append(row)
             flops = ""
-            if algo in OFF_POLICY:
+            if math.isfinite(row["flops_per_update"]):
                 flops = (
                     f"  update {row['flops_per_update'] / 1e9:.3f} GFLOP = {row['update_flop_rate'] / 1e9:.1f} GFLOP/s "
                     f"({100 * row['share_of_matmul_rate']:.0f}% of matmul)"

@@ -1,54 +1,140 @@
-"""Training configuration: static fields (shapes, counts) and traced hyperparameters.
+"""Training configuration: each field declared once, static or traced, and the presets table.
 
-``TrainConfig`` is frozen and hashable: it is closed over when the train functions are
-built. The fields listed in ``TRACED_FIELDS`` are copied into a ``Hyperparams`` pytree that
-is passed into the jitted code as data, so they can be vmapped over for sweeps without
-recompiling.
+A config is a frozen, hashable dataclass closed over when an algorithm's functions are
+built. Fields made with :func:`traced` are copied by :func:`hyperparams` into a pytree
+passed into the jitted code as data, so they can be vmapped over for sweeps without
+recompiling; every other field is static (shapes, counts, switches). The fields shared by
+every algorithm live in :class:`CommonConfig`; :class:`SACConfig` (SEAC, SAC) and
+:class:`PPOConfig` (PPO, elastic PPO) add their own. Presets are one table of overrides.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, Literal, NamedTuple
 
 import jax
-from flax import struct
+import jax.numpy as jnp
 
-ALGOS = ("seac", "sac", "ppo", "eppo")
-OFF_POLICY = ("seac", "sac")
 # The paper's fixed-rate baselines run at 5 Hz.
 FIXED_RATE_DURATION = 0.2
 
+# --------------------------------------------------------------------------- field kinds
 
-@struct.dataclass
-class Hyperparams:
-    """Traced hyperparameters of the off-policy trainer (see TrainConfig for meanings)."""
-
-    actor_lr: jax.Array
-    critic_lr: jax.Array
-    alpha_lr: jax.Array
-    gamma: jax.Array
-    tau: jax.Array
-    init_alpha: jax.Array
-    target_entropy: jax.Array
-    reward_scale: jax.Array
-    reference_duration: jax.Array
-    lr_final_fraction: jax.Array
+Check = Callable[[Any], str | None]
+"""Returns what is allowed when a value is bad, else None."""
 
 
-TRACED_FIELDS = tuple(f.name for f in dataclasses.fields(Hyperparams))
+def positive_int(value) -> str | None:
+    """A positive integer (not a bool)."""
+    ok = isinstance(value, int) and not isinstance(value, bool) and value > 0
+    return None if ok else "must be a positive integer"
 
 
-class _EnvChoice:
-    """What the algorithm name says about the env (shared by every config)."""
+def non_negative_int(value) -> str | None:
+    """An integer >= 0 (not a bool)."""
+    ok = isinstance(value, int) and not isinstance(value, bool) and value >= 0
+    return None if ok else "must be an integer >= 0"
+
+
+def positive_float(value) -> str | None:
+    """A finite number > 0."""
+    ok = isinstance(value, (int, float)) and math.isfinite(value) and value > 0
+    return None if ok else "must be a finite number > 0"
+
+
+def finite_float(value) -> str | None:
+    """A finite number."""
+    ok = isinstance(value, (int, float)) and math.isfinite(value)
+    return None if ok else "must be a finite number"
+
+
+def in_range(low: float, high: float, *, high_open: bool = False, low_open: bool = False) -> Check:
+    """A finite number in [low, high] (either end may be open)."""
+    text = f"must be in {'(' if low_open else '['}{low}, {high}{')' if high_open else ']'}"
+
+    def check(value) -> str | None:
+        if not (isinstance(value, (int, float)) and math.isfinite(value)):
+            return text
+        above = value > low if low_open else value >= low
+        below = value < high if high_open else value <= high
+        return None if above and below else text
+
+    return check
+
+
+def optional(check: Check) -> Check:
+    """None, or a value that passes ``check``."""
+    return lambda value: None if value is None else (None if check(value) is None else f"{check(value)} or None")
+
+
+def widths(value) -> str | None:
+    """A non-empty tuple of positive integers."""
+    ok = len(value) > 0 and all(isinstance(w, int) and w > 0 for w in value)
+    return None if ok else "must be a non-empty list of positive integers"
+
+
+def static(default, check: Check | None = None):
+    """A field that is part of the compiled program (a shape, a count, a switch)."""
+    return dataclasses.field(default=default, metadata={"traced": False, "check": check})
+
+
+def traced(default, check: Check | None = None, none_means: Callable[[Any], float] | None = None):
+    """A field passed into the jitted code as data; ``none_means(config)`` replaces None."""
+    return dataclasses.field(default=default, metadata={"traced": True, "check": check, "none_means": none_means})
+
+
+# --------------------------------------------------------------------------- configs
+
+
+@dataclass(frozen=True)
+class CommonConfig:
+    """The fields every algorithm has (each subclass adds its ``algo`` and its own fields).
+
+    Use :func:`preset` for an algorithm's defaults.
+    """
 
     algo: str
+
+    num_envs: int = static(1024, positive_int)
+    """Environments stepped in parallel (vmapped)."""
+    total_steps: int = static(6_000_000, positive_int)
+    """Environment transitions to train for (all envs together, warm-up included); the run
+    ends within one iteration of it."""
+    seed: int = static(0, non_negative_int)
+    """Seed of everything random in the run."""
+    actor_widths: tuple[int, ...] = static((64, 64), widths)
+    """Hidden widths of the policy network."""
+    critic_widths: tuple[int, ...] = static((64, 64), widths)
+    """Hidden widths of each Q network (SAC) or of the value network (PPO)."""
+    gamma: float = traced(0.99, in_range(0.0, 1.0, high_open=True))
+    """Discount per control step (or per reference_duration with time-aware discounting)."""
+    lr_final_fraction: float = traced(0.05, in_range(0.0, 1.0, low_open=True))
+    """Learning rates decay linearly to this fraction of their value, reached at the last
+    update of the run (1 = constant)."""
+    reward_scale: float = traced(0.1, positive_float)
+    """Rewards are multiplied by this before they enter the value targets."""
+    time_aware_discount: bool = static(False)
+    """Discount each transition by gamma ** (elapsed / reference_duration) (semi-MDP view)."""
+    reference_duration: float = traced(FIXED_RATE_DURATION, positive_float)
+    """Duration that counts as one discount step with time-aware discounting, s."""
+    eval_every: int = static(102_400, positive_int)
+    """Evaluate every this many transitions (rounded down to whole iterations, at least one)."""
+    eval_episodes: int = static(1000, positive_int)
+    """Fresh tasks per evaluation (deterministic actions, separate env batch and key)."""
+    substeps: int = static(5, positive_int)
+    """Most exactly solved phases per control step of the env (see EnvParams.substeps)."""
 
     @property
     def elastic(self) -> bool:
         """Whether the policy chooses the duration (SEAC, elastic PPO)."""
-        return self.algo in ("seac", "eppo")
+        from seac_jax.algos import spec
+
+        return spec(self.algo).elastic
 
     @property
     def action_dim(self) -> int:
@@ -59,289 +145,227 @@ class _EnvChoice:
         """A JSON-ready dict of every field."""
         return dataclasses.asdict(self)
 
+    def hyperparams(self):
+        """The traced fields as a pytree of float32 scalars (attribute access by field name)."""
+        values = {}
+        for f in traced_fields(type(self)):
+            value = getattr(self, f.name)
+            if value is None:
+                value = f.metadata["none_means"](self)
+            values[f.name] = jnp.asarray(value, jnp.float32)
+        return hyperparams_type(type(self))(**values)
 
-def _check_positive_ints(config, names) -> None:
-    for name in names:
-        value = getattr(config, name)
-        if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
-            raise ValueError(f"{name}={value!r} must be a positive integer")
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field, its value and what is allowed."""
+        from seac_jax.algos import ALGOS, spec
 
+        if self.algo not in ALGOS or spec(self.algo).config_class is not type(self):
+            allowed = [name for name in ALGOS if spec(name).config_class is type(self)]
+            raise ValueError(f"algo={self.algo!r} is not one of {allowed}")
+        for f in dataclasses.fields(self):
+            check = f.metadata.get("check")
+            problem = check(getattr(self, f.name)) if check is not None else None
+            if problem:
+                raise ValueError(f"{f.name}={getattr(self, f.name)!r} {problem}")
+        self.check_relations()
 
-def _check_positive_floats(config, names) -> None:
-    for name in names:
-        value = getattr(config, name)
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise ValueError(f"{name}={value!r} must be a finite number > 0")
+    def check_relations(self) -> None:
+        """Raise ValueError for values that are fine alone but not together."""
 
+    # The step plan's inputs; each algorithm says what one iteration is.
+    @property
+    def steps_per_iteration(self) -> int:
+        """Transitions one training iteration collects."""
+        raise NotImplementedError
 
-def _check_common(config) -> None:
-    if config.algo not in ALGOS:
-        raise ValueError(f"algo={config.algo!r} is not one of {ALGOS}")
-    for name in ("actor_widths", "critic_widths"):
-        widths = getattr(config, name)
-        if len(widths) == 0 or any(w <= 0 for w in widths):
-            raise ValueError(f"{name}={widths!r} must be a non-empty list of positive integers")
-    if not (math.isfinite(config.gamma) and 0.0 <= config.gamma < 1.0):
-        raise ValueError(f"gamma={config.gamma!r} must be in [0, 1)")
-    if config.lr_final_fraction > 1.0:
-        raise ValueError(f"lr_final_fraction={config.lr_final_fraction!r} must be in (0, 1]")
+    @property
+    def updates_per_iteration(self) -> int:
+        """Gradient updates one training iteration applies."""
+        raise NotImplementedError
+
+    @property
+    def warmup_iterations(self) -> int:
+        """Vectorised env steps of uniform random actions before the first update."""
+        return 0
 
 
 @dataclass(frozen=True)
-class TrainConfig(_EnvChoice):
-    """Everything an off-policy (SEAC/SAC) run needs. Defaults are the ``default`` preset."""
+class SACConfig(CommonConfig):
+    """An off-policy run (SEAC, SAC). Defaults are the ``default`` preset."""
 
-    algo: str = "seac"
-    """Algorithm: seac (elastic SAC), sac (5 Hz SAC), ppo (5 Hz), eppo (elastic PPO)."""
-    num_envs: int = 1024
-    """Environments stepped in parallel (vmapped)."""
-    total_steps: int = 6_000_000
-    """Environment transitions to train for (all envs together)."""
-    seed: int = 0
-    """Seed of everything random in the run."""
-    actor_widths: tuple[int, ...] = (64, 64)
-    """Hidden widths of the policy network."""
-    critic_widths: tuple[int, ...] = (64, 64)
-    """Hidden widths of each Q network."""
-    batch_size: int = 256
+    algo: Literal["seac", "sac"] = static("seac")
+    """Algorithm: seac (elastic SAC: the policy also chooses the duration) or sac (5 Hz)."""
+    batch_size: int = static(256, positive_int)
     """Transitions per gradient update."""
-    buffer_size: int = 1_048_576
+    buffer_size: int = static(1_048_576, positive_int)
     """Replay capacity in transitions (rounded up to a multiple of num_envs)."""
-    warmup_steps: int = 10_240
+    warmup_steps: int = static(10_240, non_negative_int)
     """Transitions collected with uniform random actions over the whole action range
-    before the first update."""
-    updates_per_step: int = 32
+    before the first update (rounded up to whole vectorised steps)."""
+    updates_per_step: int = static(32, positive_int)
     """Gradient updates per vectorised env step (update-to-data ratio = this / num_envs)."""
-    actor_lr: float = 1e-3
+    actor_lr: float = traced(1e-3, positive_float)
     """Adam learning rate of the policy."""
-    critic_lr: float = 1e-3
+    critic_lr: float = traced(1e-3, positive_float)
     """Adam learning rate of the Q networks."""
-    alpha_lr: float = 1e-3
+    alpha_lr: float = traced(1e-3, positive_float)
     """Adam learning rate of the log entropy temperature."""
-    lr_final_fraction: float = 0.05
-    """Learning rates decay linearly to this fraction of their value over the run (1 = constant)."""
-    gamma: float = 0.99
-    """Discount per control step (or per reference_duration with time-aware discounting)."""
-    tau: float = 0.005
+    tau: float = traced(0.005, in_range(0.0, 1.0, low_open=True))
     """Polyak averaging rate of the target Q networks."""
-    init_alpha: float = 0.12
+    init_alpha: float = traced(0.12, positive_float)
     """Initial entropy temperature."""
-    target_entropy: float | None = None
+    target_entropy: float | None = traced(
+        None, optional(finite_float), none_means=lambda c: -float(c.action_dim)
+    )
     """Target policy entropy; None means -action_dim."""
-    reward_scale: float = 0.1
-    """Rewards are multiplied by this inside the critic target."""
-    time_aware_discount: bool = False
-    """Discount each transition by gamma ** (elapsed / reference_duration) (semi-MDP view)."""
-    reference_duration: float = FIXED_RATE_DURATION
-    """Duration that counts as one discount step with time-aware discounting, s."""
-    eval_every: int = 102_400
-    """Evaluate every this many transitions."""
-    eval_episodes: int = 1000
-    """Fresh tasks per evaluation (deterministic actions, separate env batch and key)."""
-    substeps: int = 5
-    """Most exactly solved phases per control step of the env (see EnvParams.substeps)."""
 
     @property
     def capacity(self) -> int:
         """Replay capacity rounded up to a multiple of num_envs."""
         return math.ceil(self.buffer_size / self.num_envs) * self.num_envs
 
-    def hyperparams(self) -> Hyperparams:
-        """The traced part of the config."""
-        values = {name: getattr(self, name) for name in TRACED_FIELDS}
-        if values["target_entropy"] is None:
-            values["target_entropy"] = -float(self.action_dim)
-        return Hyperparams(**{k: jax.numpy.asarray(v, jax.numpy.float32) for k, v in values.items()})
+    @property
+    def steps_per_iteration(self) -> int:
+        """One vectorised env step."""
+        return self.num_envs
 
-    def validate(self) -> None:
-        """Raise ValueError naming the first bad field, its value and what is allowed."""
-        _check_positive_ints(
-            self, ("num_envs", "total_steps", "batch_size", "buffer_size", "updates_per_step", "eval_every", "eval_episodes", "substeps")
-        )
-        if self.warmup_steps < 0:
-            raise ValueError(f"warmup_steps={self.warmup_steps!r} must be >= 0")
-        _check_positive_floats(
-            self, ("actor_lr", "critic_lr", "alpha_lr", "tau", "init_alpha", "reward_scale", "reference_duration", "lr_final_fraction")
-        )
-        _check_common(self)
-        if self.tau > 1.0:
-            raise ValueError(f"tau={self.tau!r} must be in (0, 1]")
-        if self.target_entropy is not None and not math.isfinite(self.target_entropy):
-            raise ValueError(f"target_entropy={self.target_entropy!r} must be finite or None")
+    @property
+    def updates_per_iteration(self) -> int:
+        """updates_per_step gradient updates."""
+        return self.updates_per_step
+
+    @property
+    def warmup_iterations(self) -> int:
+        """warmup_steps rounded up to whole vectorised env steps."""
+        return -(-self.warmup_steps // self.num_envs)
+
+    def check_relations(self) -> None:
+        """The batch must fit in the replay buffer."""
         if self.batch_size > self.capacity:
             raise ValueError(f"batch_size={self.batch_size} exceeds the replay capacity {self.capacity}")
 
 
-def paper_preset(algo: str = "seac", **overrides) -> TrainConfig:
-    """The paper's Appendix B: (256, 256), lr 2e-4, batch 256, gamma 0.99, alpha0 0.12,
-    target entropy -action_dim, buffer 1e6, 2500 uniform warm-up steps, update-to-data 1."""
-    num_envs = overrides.pop("num_envs", 1024)
-    base = TrainConfig(
-        algo=algo,
-        num_envs=num_envs,
-        total_steps=3_000_000,
-        actor_widths=(256, 256),
-        critic_widths=(256, 256),
-        batch_size=256,
-        buffer_size=1_000_000,
-        warmup_steps=2500,
-        updates_per_step=num_envs,  # update-to-data ratio 1
-        actor_lr=2e-4,
-        critic_lr=2e-4,
-        alpha_lr=2e-4,
-        gamma=0.99,
-        tau=0.005,
-        init_alpha=0.12,
-        target_entropy=None,
-        reward_scale=1.0,
-        lr_final_fraction=1.0,
-    )
-    return dataclasses.replace(base, **overrides)
-
-
-def default_preset(algo: str = "seac", **overrides) -> TrainConfig:
-    """What trains fastest on a 2-core CPU: (64, 64) nets, batch 256, lr 1e-3 decaying to
-    5e-5, 32 updates per step of 1024 envs (~950 updates/s), 6 M transitions (~4 min).
-    See the README for the measured runs."""
-    return dataclasses.replace(TrainConfig(algo=algo), **overrides)
-
-
-PRESETS = {"paper": paper_preset, "default": default_preset}
-
-
-@struct.dataclass
-class PPOHyperparams:
-    """Traced hyperparameters of PPO (see PPOConfig for meanings)."""
-
-    learning_rate: jax.Array
-    lr_final_fraction: jax.Array
-    gamma: jax.Array
-    gae_lambda: jax.Array
-    clip_eps: jax.Array
-    value_clip_eps: jax.Array
-    value_coef: jax.Array
-    entropy_coef: jax.Array
-    reward_scale: jax.Array
-    reference_duration: jax.Array
-
-
-PPO_TRACED_FIELDS = tuple(f.name for f in dataclasses.fields(PPOHyperparams))
-
-
 @dataclass(frozen=True)
-class PPOConfig(_EnvChoice):
-    """Everything a PPO or elastic-PPO run needs. Defaults are the ``default`` preset."""
+class PPOConfig(CommonConfig):
+    """An on-policy run (PPO, elastic PPO). Use ``preset('default', 'ppo')`` for its defaults."""
 
-    algo: str = "ppo"
+    algo: Literal["ppo", "eppo"] = static("ppo")
     """Algorithm: ppo (5 Hz) or eppo (elastic: the policy also chooses the duration)."""
-    num_envs: int = 1024
-    """Environments stepped in parallel (vmapped)."""
-    total_steps: int = 40_000_000
-    """Environment transitions to train for (all envs together)."""
-    seed: int = 0
-    """Seed of everything random in the run."""
-    actor_widths: tuple[int, ...] = (64, 64)
-    """Hidden widths of the policy network."""
-    critic_widths: tuple[int, ...] = (64, 64)
-    """Hidden widths of the value network."""
-    unroll_length: int = 32
+    unroll_length: int = static(32, positive_int)
     """Steps per env in one rollout (rollout = num_envs * unroll_length transitions)."""
-    epochs: int = 2
+    epochs: int = static(2, positive_int)
     """Passes over each rollout."""
-    minibatches: int = 16
+    minibatches: int = static(16, positive_int)
     """Shuffled minibatches per pass."""
-    learning_rate: float = 1e-3
-    """Adam learning rate of policy and value networks."""
-    lr_final_fraction: float = 0.1
-    """The learning rate decays linearly to this fraction over the run (1 = constant)."""
-    gamma: float = 0.99
-    """Discount per control step (or per reference_duration with time-aware discounting)."""
-    gae_lambda: float = 0.95
-    """GAE lambda."""
-    clip_eps: float = 0.2
-    """PPO ratio clipping."""
-    value_clip_eps: float | None = None
-    """Clip the value update to +-this around the rollout's values; None: no clipping."""
-    value_coef: float = 0.5
-    """Weight of the value loss."""
-    entropy_coef: float = 1e-3
-    """Weight of the entropy bonus."""
-    max_grad_norm: float = 0.5
+    max_grad_norm: float = static(0.5, positive_float)
     """Global-norm gradient clipping (optax.clip_by_global_norm)."""
-    reward_scale: float = 0.1
-    """Rewards are multiplied by this before GAE."""
-    normalize_obs: bool = True
+    normalize_obs: bool = static(True)
     """Normalise observations with running statistics kept in the train state."""
-    time_aware_discount: bool = False
-    """Discount each transition by gamma ** (elapsed / reference_duration) (semi-MDP view)."""
-    reference_duration: float = FIXED_RATE_DURATION
-    """Duration that counts as one discount step with time-aware discounting, s."""
-    eval_every: int = 2_097_152
-    """Evaluate every this many transitions."""
-    eval_episodes: int = 1000
-    """Fresh tasks per evaluation (deterministic actions, separate env batch and key)."""
-    substeps: int = 5
-    """Most exactly solved phases per control step of the env (see EnvParams.substeps)."""
+    learning_rate: float = traced(1e-3, positive_float)
+    """Adam learning rate of policy and value networks."""
+    gae_lambda: float = traced(0.95, in_range(0.0, 1.0))
+    """GAE lambda."""
+    clip_eps: float = traced(0.2, positive_float)
+    """PPO ratio clipping."""
+    value_clip_eps: float | None = traced(None, optional(positive_float), none_means=lambda c: math.inf)
+    """Clip the value update to +-this around the rollout's values; None: no clipping."""
+    value_coef: float = traced(0.5, positive_float)
+    """Weight of the value loss."""
+    entropy_coef: float = traced(1e-3, in_range(0.0, math.inf))
+    """Weight of the entropy bonus."""
 
     @property
     def rollout_size(self) -> int:
         """Transitions per rollout."""
         return self.num_envs * self.unroll_length
 
-    def hyperparams(self) -> PPOHyperparams:
-        """The traced part of the config."""
-        values = {name: getattr(self, name) for name in PPO_TRACED_FIELDS}
-        if values["value_clip_eps"] is None:
-            values["value_clip_eps"] = float("inf")
-        return PPOHyperparams(**{k: jax.numpy.asarray(v, jax.numpy.float32) for k, v in values.items()})
+    @property
+    def steps_per_iteration(self) -> int:
+        """One rollout."""
+        return self.rollout_size
 
-    def validate(self) -> None:
-        """Raise ValueError naming the first bad field, its value and what is allowed."""
-        _check_positive_ints(self, ("num_envs", "total_steps", "unroll_length", "epochs", "minibatches", "eval_every", "eval_episodes", "substeps"))
-        _check_positive_floats(self, ("learning_rate", "lr_final_fraction", "clip_eps", "value_coef", "max_grad_norm", "reward_scale", "reference_duration"))
-        _check_common(self)
-        if not (math.isfinite(self.gae_lambda) and 0.0 <= self.gae_lambda <= 1.0):
-            raise ValueError(f"gae_lambda={self.gae_lambda!r} must be in [0, 1]")
-        if not (math.isfinite(self.entropy_coef) and self.entropy_coef >= 0.0):
-            raise ValueError(f"entropy_coef={self.entropy_coef!r} must be a finite number >= 0")
-        if self.value_clip_eps is not None and not (math.isfinite(self.value_clip_eps) and self.value_clip_eps > 0):
-            raise ValueError(f"value_clip_eps={self.value_clip_eps!r} must be > 0 or None")
+    @property
+    def updates_per_iteration(self) -> int:
+        """epochs x minibatches gradient updates."""
+        return self.epochs * self.minibatches
+
+    def check_relations(self) -> None:
+        """The minibatches must split the rollout evenly."""
         if self.rollout_size % self.minibatches:
             raise ValueError(
                 f"minibatches={self.minibatches} must divide the rollout size num_envs * unroll_length = {self.rollout_size}"
             )
 
 
-def ppo_default_preset(algo: str = "ppo", **overrides) -> PPOConfig:
-    """PPO tuned for a 2-core CPU (see the README for measured runs)."""
-    return dataclasses.replace(PPOConfig(algo=algo), **overrides)
+Config = SACConfig | PPOConfig
 
 
-def ppo_paper_preset(algo: str = "ppo", **overrides) -> PPOConfig:
-    """The paper gives no PPO hyperparameters: common defaults (lr 3e-4, 10 epochs of 32
-    minibatches, (256, 256) networks, constant learning rate)."""
-    base = PPOConfig(
-        algo=algo, actor_widths=(256, 256), critic_widths=(256, 256), learning_rate=3e-4, lr_final_fraction=1.0,
-        epochs=10, minibatches=32, entropy_coef=0.0, reward_scale=1.0,
-    )
-    return dataclasses.replace(base, **overrides)
+def traced_fields(cls) -> tuple[dataclasses.Field, ...]:
+    """The traced fields of a config class, in declaration order."""
+    return tuple(f for f in dataclasses.fields(cls) if f.metadata.get("traced"))
 
 
-PPO_PRESETS = {"paper": ppo_paper_preset, "default": ppo_default_preset}
+@functools.cache
+def hyperparams_type(cls) -> type:
+    """The NamedTuple (a pytree) holding a config class's traced fields."""
+    return NamedTuple(cls.__name__.replace("Config", "") + "Hyperparams", [(f.name, jax.Array) for f in traced_fields(cls)])
 
 
-def config_class(algo: str):
-    """The config dataclass for an algorithm name."""
-    if algo in OFF_POLICY:
-        return TrainConfig
-    if algo in ("ppo", "eppo"):
-        return PPOConfig
-    raise ValueError(f"algo={algo!r} is not one of {ALGOS}")
+# --------------------------------------------------------------------------- presets
+
+# (preset, trainer family) -> values that differ from the dataclass defaults.
+PRESETS: dict[tuple[str, str], Callable[[int], dict]] = {
+    # What trains fastest on a 2-core CPU: (64, 64) nets, batch 256, lr 1e-3 decaying to
+    # 5e-5, 32 updates per step of 1024 envs, 6 M transitions (~4 min).
+    ("default", "sac"): lambda num_envs: {},
+    # The paper's Appendix B: (256, 256), lr 2e-4, batch 256, gamma 0.99, alpha0 0.12,
+    # target entropy -action_dim, buffer 1e6, 2500 uniform warm-up steps, update-to-data 1.
+    ("paper", "sac"): lambda num_envs: dict(
+        total_steps=3_000_000, actor_widths=(256, 256), critic_widths=(256, 256), buffer_size=1_000_000,
+        warmup_steps=2500, updates_per_step=num_envs, actor_lr=2e-4, critic_lr=2e-4, alpha_lr=2e-4,
+        reward_scale=1.0, lr_final_fraction=1.0,
+    ),
+    # PPO tuned for a 2-core CPU (see the README for measured runs).
+    ("default", "ppo"): lambda num_envs: dict(total_steps=40_000_000, lr_final_fraction=0.1, eval_every=2_097_152),
+    # The paper gives no PPO hyperparameters: common defaults (lr 3e-4, 10 epochs of 32
+    # minibatches, (256, 256) networks, constant learning rate).
+    ("paper", "ppo"): lambda num_envs: dict(
+        total_steps=40_000_000, eval_every=2_097_152, actor_widths=(256, 256), critic_widths=(256, 256),
+        learning_rate=3e-4, lr_final_fraction=1.0, epochs=10, minibatches=32, entropy_coef=0.0, reward_scale=1.0,
+    ),
+}
+PRESET_NAMES = ("default", "paper")
 
 
-def preset(name: str, algo: str, **overrides):
-    """A named preset ('paper' or 'default') for any algorithm."""
-    table = PRESETS if algo in OFF_POLICY else PPO_PRESETS
-    if name not in table:
-        raise ValueError(f"preset={name!r} is not one of {sorted(table)}")
-    return table[name](algo, **overrides)
+def preset(name: str, algo: str, **overrides) -> Config:
+    """A named preset ('default' or 'paper') for any algorithm, with fields overridden."""
+    from seac_jax.algos import spec
+
+    if name not in PRESET_NAMES:
+        raise ValueError(f"preset={name!r} is not one of {list(PRESET_NAMES)}")
+    algo_spec = spec(algo)
+    num_envs = overrides.get("num_envs", CommonConfig.num_envs)
+    values = PRESETS[(name, algo_spec.family)](num_envs) | overrides
+    return algo_spec.config_class(algo=algo, **values)
+
+
+def default_preset(algo: str = "seac", **overrides) -> Config:
+    """The ``default`` preset of an algorithm (see the README for the measured runs)."""
+    return preset("default", algo, **overrides)
+
+
+def paper_preset(algo: str = "seac", **overrides) -> Config:
+    """The ``paper`` preset of an algorithm (the paper's Appendix B for SEAC/SAC)."""
+    return preset("paper", algo, **overrides)
+
+
+def config_from_json(values: dict) -> Config:
+    """A config from its JSON form (lists become the tuples they were)."""
+    from seac_jax.algos import spec
+
+    cls = spec(values["algo"]).config_class
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise ValueError(f"unknown config fields {unknown} for algo={values['algo']!r}")
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})

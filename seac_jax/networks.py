@@ -10,6 +10,7 @@ import distrax
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 # Bounds of the policy's log standard deviation: wide enough for near-uniform exploration,
 # narrow enough that log-probs stay finite.
@@ -95,10 +96,28 @@ def sample_action(mean: jax.Array, log_std: jax.Array, key: jax.Array) -> tuple[
         return tanh_gaussian(mean, log_std).sample_and_log_prob(seed=key)
 
 
+def pre_tanh_log_prob(mean: jax.Array, log_std: jax.Array, pre_tanh: jax.Array) -> jax.Array:
+    """Log-prob of the squashed action tanh(pre_tanh), computed from the pre-squash value.
+
+    Same density as :func:`tanh_gaussian` but without atanh, which is infinite for float32
+    samples that round to +-1.
+    """
+    base = jnp.sum(distrax.Normal(mean, jnp.exp(log_std)).log_prob(pre_tanh), axis=-1)
+    return base - jnp.sum(distrax.Tanh().forward_log_det_jacobian(pre_tanh), axis=-1)
+
+
+# The float32 just below 1: atanh of it is finite (~9.01), atanh(1) is not.
+_BELOW_ONE = float(np.nextafter(np.float32(1.0), np.float32(0.0)))
+
+
 def action_log_prob(mean: jax.Array, log_std: jax.Array, action: jax.Array) -> jax.Array:
-    """Log-prob of a given action in (-1, 1)^d under the tanh-squashed Gaussian."""
-    with jax.numpy_rank_promotion("allow"):
-        return tanh_gaussian(mean, log_std).log_prob(action)
+    """Log-prob of a given action in [-1, 1]^d under the tanh-squashed Gaussian.
+
+    A saturated action (exactly +-1, which float32 sampling produces) is read as the
+    nearest float32 inside the open box, so the result is finite where atanh is not.
+    """
+    pre_tanh = jnp.arctanh(jnp.clip(action, -_BELOW_ONE, _BELOW_ONE))
+    return pre_tanh_log_prob(mean, log_std, pre_tanh)
 
 
 def deterministic_action(mean: jax.Array) -> jax.Array:

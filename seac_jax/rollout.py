@@ -9,18 +9,8 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import State
 
-from seac_jax.configs import FIXED_RATE_DURATION, TrainConfig
-from seac_jax.env import EnvParams, PointMassEnv, auto_reset_batch
+from seac_jax.env import PointMassEnv, auto_reset_batch
 from seac_jax.types import Transition
-
-# A policy maps a batch of observations (and a key) to a batch of actions in [-1, 1].
-Policy = Callable[[jax.Array, jax.Array], jax.Array]
-
-
-def make_env(config: TrainConfig) -> PointMassEnv:
-    """The env an algorithm trains on: elastic for seac/eppo, 5 Hz for sac/ppo."""
-    params = EnvParams(substeps=config.substeps)
-    return PointMassEnv(params, fixed_duration=None if config.elastic else FIXED_RATE_DURATION)
 
 
 def reset_batch(env: PointMassEnv, key: jax.Array, num_envs: int) -> State:

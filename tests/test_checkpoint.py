@@ -18,8 +18,8 @@ import pytest
 from seac_jax import train as train_module
 from seac_jax.checkpoint import CorruptCheckpointError, IncompatibleCheckpointError, RunCheckpointer
 from seac_jax.configs import preset
-from seac_jax.ppo import make_ppo
-from seac_jax.sac import make_sac
+from seac_jax.algos.ppo import make_ppo
+from seac_jax.algos.sac import make_sac
 
 # A run long enough (~50 chunks of 32 env steps) for a kill to land in its middle.
 LONG = [
@@ -67,7 +67,7 @@ def tiny_state(algo):
         cfg = preset("default", algo, unroll_length=4, minibatches=2, **kw)
         trainer = make_ppo(cfg)
     state = jax.jit(trainer.warmup)(jax.jit(trainer.init)(jax.random.key(5), cfg.hyperparams()))
-    state, _ = jax.jit(trainer.train_iterations, static_argnums=2)(state, cfg.hyperparams(), 3)
+    state, _ = jax.jit(trainer.train_iterations)(state, cfg.hyperparams(), 3)
     return {"train_state": state, "eval_key": jax.random.key(9)}
 
 

@@ -11,11 +11,11 @@ import pytest
 
 from seac_jax import evaluate as evaluate_module
 from seac_jax import policy
-from seac_jax.configs import default_preset, ppo_default_preset
+from seac_jax.configs import default_preset
 from seac_jax.normalization import stats_update
-from seac_jax.ppo import make_ppo
+from seac_jax.algos.ppo import make_ppo
 from seac_jax.rollout import reset_batch
-from seac_jax.sac import make_sac
+from seac_jax.algos.sac import make_sac
 
 
 def trained_like_state(algo):
@@ -24,7 +24,7 @@ def trained_like_state(algo):
         cfg = default_preset(algo)
         trainer = make_sac(cfg)
     else:
-        cfg = ppo_default_preset(algo)
+        cfg = default_preset(algo)
         trainer = make_ppo(cfg)
     state = trainer.init(jax.random.key(1), cfg.hyperparams())
     # Scale the output layer up so actions spread over (-1, 1) instead of sitting near 0.

@@ -7,9 +7,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from seac_jax.configs import ppo_default_preset
+from seac_jax.configs import default_preset
 from seac_jax.normalization import normalize, stats_init, stats_update
-from seac_jax.ppo import clipped_surrogate_loss, gae, make_ppo, pre_tanh_log_prob, value_loss
+from seac_jax.algos.ppo import clipped_surrogate_loss, gae, make_ppo, value_loss
+from seac_jax.networks import pre_tanh_log_prob
 from seac_jax.networks import sample_action
 
 
@@ -106,7 +107,7 @@ def tiny(algo="ppo", **kw):
     base = dict(num_envs=8, unroll_length=4, epochs=2, minibatches=2, total_steps=8 * 4 * 6,
                 actor_widths=(16,), critic_widths=(16,), eval_every=8 * 4 * 2, eval_episodes=8, substeps=2)
     base.update(kw)
-    return ppo_default_preset(algo, **base)
+    return default_preset(algo, **base)
 
 
 @pytest.mark.parametrize("algo", ["ppo", "eppo"])
@@ -115,7 +116,7 @@ def test_same_seed_same_result_and_no_recompilation(algo):
     ppo = make_ppo(config)
     hp = config.hyperparams()
     assert ppo.env.action_size == (3 if algo == "eppo" else 2)
-    chunk = jax.jit(ppo.train_iterations, static_argnums=2)
+    chunk = jax.jit(ppo.train_iterations)
     runs = []
     for _ in range(2):
         state = jax.jit(ppo.init)(jax.random.key(0), hp)
@@ -137,7 +138,7 @@ def test_minibatches_must_divide_rollout():
 
 
 def test_vmap_over_seeds_matches_single_runs():
-    from seac_jax.ppo import make_train
+    from seac_jax.algos import make_train
 
     config = tiny("eppo")
     hp = config.hyperparams()

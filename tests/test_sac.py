@@ -4,21 +4,24 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import re
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import seac_jax.sac as sac_module
-from seac_jax.configs import TrainConfig, default_preset, paper_preset
+import seac_jax.algos.sac as sac_module
+from seac_jax.configs import SACConfig, default_preset, paper_preset
 from seac_jax.networks import sample_action
 from seac_jax.replay import replay_add, replay_init, replay_sample
-from seac_jax.sac import actor_loss, alpha_loss, critic_loss, make_sac, make_train, polyak, soft_q_target
+from seac_jax.algos import make_train
+from seac_jax.algos.sac import actor_loss, alpha_loss, critic_loss, make_sac, polyak, soft_q_target
+from seac_jax.plan import step_plan
 from seac_jax.types import Transition
 
 
-def tiny(algo="seac", **kw) -> TrainConfig:
+def tiny(algo="seac", **kw) -> SACConfig:
     base = dict(
         num_envs=8, total_steps=8 * 12, actor_widths=(16,), critic_widths=(16,), batch_size=16,
         buffer_size=256, warmup_steps=32, updates_per_step=2, eval_every=8 * 4, eval_episodes=8, substeps=2,
@@ -197,7 +200,7 @@ def test_seac_and_sac_are_one_trainer():
     # The trainer has no algorithm-specific branch: the difference is the env alone.
     source = inspect.getsource(sac_module)
     for word in ("elastic", "fixed_duration", "algo"):
-        assert word not in source.replace("SEAC", ""), word
+        assert not re.search(rf"\b{word}\b", source.replace("SEAC", "")), word
 
 
 def leaves_equal(a, b):
@@ -235,13 +238,16 @@ def test_paper_preset_values():
 
 def test_learning_rate_decays_linearly_to_final_fraction():
     config = tiny(lr_final_fraction=0.25, total_steps=8 * 12, warmup_steps=32)  # 8 iterations x 2 updates
+    assert step_plan(config).total_updates == 16
     sac, hp, state = probe_state(config, 1.0, 1.0, 0.99)
     step = jax.jit(sac.update)
     rates = []
-    for _ in range(17):
+    for _ in range(18):
         state, _ = step(state, hp)
         rates.append(float(state.critic_opt.hyperparams["learning_rate"]))
     base = config.critic_lr
-    # Update u runs at base * (1 - 0.75 * u / 16); it stays at the final rate afterwards.
-    np.testing.assert_allclose(rates[:3], [base, base * (1 - 0.75 / 16), base * (1 - 1.5 / 16)], rtol=1e-5)
-    np.testing.assert_allclose(rates[-1], 0.25 * base, rtol=1e-5)
+    # Update u runs at base * (1 - 0.75 * u / 15): the run's 16th and last update (u = 15)
+    # is the first at the final rate, which is held afterwards.
+    np.testing.assert_allclose(rates[:3], [base, base * (1 - 0.75 / 15), base * (1 - 1.5 / 15)], rtol=1e-5)
+    assert rates[14] > 0.25 * base * (1 + 1e-3)
+    np.testing.assert_allclose(rates[15:], 0.25 * base, rtol=1e-6)

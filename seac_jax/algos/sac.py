@@ -5,14 +5,13 @@ the duration and whose reward charges energy per step and time per second. Equat
 numbers are those of Haarnoja et al., "Soft Actor-Critic Algorithms and Applications"
 (arXiv 1812.05905).
 
-Built by :func:`make_sac` from a static :class:`TrainConfig`; the pure functions it returns
-take traced :class:`Hyperparams`, and carry no ``jit`` of their own (jit once at the top).
+Built by :func:`make_sac` from a static :class:`SACConfig` into a ``Trainer``; its pure
+functions take the config's traced hyperparameters, and carry no ``jit`` of their own.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -20,12 +19,16 @@ import optax
 from brax.envs.base import State
 from flax import struct
 
-from seac_jax.configs import Hyperparams, TrainConfig
-from seac_jax.env import PointMassEnv
+from seac_jax.algos.trainer import Trainer, make_trainer
+from seac_jax.algos.updates import commit_if_finite, gradient_step, schedule_scale, transition_discount
+from seac_jax.configs import SACConfig
 from seac_jax.networks import GaussianPolicy, TwinQ, deterministic_action, sample_action
+from seac_jax.plan import step_plan
 from seac_jax.replay import ReplayBuffer, replay_add, replay_init, replay_sample
-from seac_jax.rollout import EvalMetrics, env_step_batch, make_env, reset_batch, run_episodes
+from seac_jax.rollout import env_step_batch, reset_batch
 from seac_jax.types import Transition
+
+Hyperparams = Any
 
 # --------------------------------------------------------------------------- losses
 
@@ -52,19 +55,6 @@ def actor_loss(log_prob, q_min, alpha):
 def alpha_loss(log_alpha, log_prob, target_entropy):
     """Eq. 18: J(alpha) = E[-alpha (log pi(a|s) + target entropy)], with alpha = exp(log_alpha)."""
     return -jnp.exp(log_alpha) * jnp.mean(jax.lax.stop_gradient(log_prob) + target_entropy)
-
-
-def _apply_adam(opt: optax.GradientTransformation, grads, opt_state, params, learning_rate):
-    """One Adam step at ``learning_rate`` (traced: it may follow a schedule or a sweep).
-
-    inject_hyperparams reads the rate from its state, so it is written there first. optax
-    mixes its int32 step count with floats internally, so standard promotion is allowed
-    inside it only (the suite runs strict promotion).
-    """
-    opt_state = opt_state._replace(hyperparams={**opt_state.hyperparams, "learning_rate": learning_rate})
-    with jax.numpy_dtype_promotion("standard"):
-        updates, opt_state = opt.update(grads, opt_state, params)
-    return optax.apply_updates(params, updates), opt_state
 
 
 def polyak(target, online, tau):
@@ -109,28 +99,17 @@ class UpdateMetrics(NamedTuple):
     entropy: jax.Array
 
 
-class SAC(NamedTuple):
-    """The pure functions of one configured SAC trainer."""
-
-    env: PointMassEnv
-    init: Callable[[jax.Array, Hyperparams], SACState]
-    warmup: Callable[[SACState], SACState]
-    train_iterations: Callable[[SACState, Hyperparams, int], tuple[SACState, UpdateMetrics]]
-    update: Callable[[SACState, Hyperparams], tuple[SACState, UpdateMetrics]]
-    evaluate: Callable[[SACState, jax.Array], EvalMetrics]
-    policy: Callable[[SACState, jax.Array], jax.Array]
-
-
-def make_sac(config: TrainConfig) -> SAC:
+def make_sac(config: SACConfig) -> Trainer:
     """Build the SAC functions for a static config (SEAC when the action includes the duration)."""
+    from seac_jax.algos import make_env
+
     env = make_env(config)
     action_dim = env.action_size
     actor = GaussianPolicy(config.actor_widths, action_dim)
     critic = TwinQ(config.critic_widths)
     num_envs = config.num_envs
     batch_size = config.batch_size
-    warmup_iters = -(-config.warmup_steps // num_envs)
-    total_updates = max(1, -(-config.total_steps // num_envs) - warmup_iters) * config.updates_per_step
+    plan = step_plan(config)
 
     def optimizer(lr):
         # inject_hyperparams lets the learning rate be traced data, not a constant.
@@ -185,20 +164,12 @@ def make_sac(config: TrainConfig) -> SAC:
 
     def warmup(state: SACState) -> SACState:
         """Fill the buffer with uniform random actions over the whole action range."""
-        iterations = -(-config.warmup_steps // num_envs)  # ceil
-        return jax.lax.fori_loop(0, iterations, lambda _, s: collect(s, True), state)
-
-    def discount_of(batch: Transition, hp: Hyperparams):
-        if config.time_aware_discount:
-            # Semi-MDP view: a step that lasted longer is discounted more.
-            return hp.gamma ** (batch.elapsed / hp.reference_duration)
-        return jnp.broadcast_to(hp.gamma, batch.reward.shape)
+        return jax.lax.fori_loop(0, plan.warmup_iterations, lambda _, s: collect(s, True), state)
 
     def update(state: SACState, hp: Hyperparams) -> tuple[SACState, UpdateMetrics]:
         """One gradient step of critic, actor and temperature, then the target update."""
         key, k_batch, k_next, k_pi = jax.random.split(state.key, 4)
-        progress = jnp.minimum(state.updates.astype(jnp.float32) / total_updates, 1.0)
-        lr_scale = 1.0 - (1.0 - hp.lr_final_fraction) * progress
+        lr_scale = schedule_scale(hp.lr_final_fraction, state.updates, plan.total_updates)
         adam = optimizer(hp.critic_lr)  # the rate passed here is overwritten per step
         batch = replay_sample(state.replay, k_batch, batch_size)
         alpha = jnp.exp(state.log_alpha)
@@ -209,7 +180,9 @@ def make_sac(config: TrainConfig) -> SAC:
         next_action, next_log_prob = jax.vmap(sample_action)(next_mean, next_log_std, keys_next)
         next_q = critic.apply(state.target_critic_params, batch.next_obs, next_action).min(axis=-1)
         target = soft_q_target(
-            hp.reward_scale * batch.reward, discount_of(batch, hp), batch.terminated, next_q, next_log_prob, alpha
+            hp.reward_scale * batch.reward,
+            transition_discount(hp.gamma, batch.elapsed, hp.reference_duration, config.time_aware_discount),
+            batch.terminated, next_q, next_log_prob, alpha
         )
         target = jax.lax.stop_gradient(target)
 
@@ -218,7 +191,7 @@ def make_sac(config: TrainConfig) -> SAC:
             return critic_loss(q, target), q
 
         (c_loss, q_pred), c_grads = jax.value_and_grad(critic_objective, has_aux=True)(state.critic_params)
-        critic_params, critic_opt = _apply_adam(adam, c_grads, state.critic_opt, state.critic_params, hp.critic_lr * lr_scale)
+        critic_params, critic_opt = gradient_step(adam, c_grads, state.critic_opt, state.critic_params, hp.critic_lr * lr_scale)
 
         def actor_objective(params):
             mean, log_std = actor.apply(params, batch.obs)
@@ -227,10 +200,10 @@ def make_sac(config: TrainConfig) -> SAC:
             return actor_loss(log_prob, q, alpha), log_prob
 
         (a_loss, log_prob), a_grads = jax.value_and_grad(actor_objective, has_aux=True)(state.actor_params)
-        actor_params, actor_opt = _apply_adam(adam, a_grads, state.actor_opt, state.actor_params, hp.actor_lr * lr_scale)
+        actor_params, actor_opt = gradient_step(adam, a_grads, state.actor_opt, state.actor_params, hp.actor_lr * lr_scale)
 
         t_loss, t_grad = jax.value_and_grad(alpha_loss)(state.log_alpha, log_prob, hp.target_entropy)
-        log_alpha, alpha_opt = _apply_adam(adam, t_grad, state.alpha_opt, state.log_alpha, hp.alpha_lr * lr_scale)
+        log_alpha, alpha_opt = gradient_step(adam, t_grad, state.alpha_opt, state.log_alpha, hp.alpha_lr * lr_scale)
 
         learned = dict(
             actor_params=actor_params,
@@ -242,12 +215,10 @@ def make_sac(config: TrainConfig) -> SAC:
             alpha_opt=alpha_opt,
             updates=state.updates + 1,
         )
-        finite = jnp.isfinite(c_loss) & jnp.isfinite(a_loss) & jnp.isfinite(t_loss)
-        ok = finite & (state.bad_update < 0)
-        # Keep the last good learner: a non-finite loss is recorded and nothing is applied
-        # (the replay buffer and envs are untouched by updates, so they need no guard).
-        learned = {k: jax.tree.map(lambda n, o: jnp.where(ok, n, o), v, getattr(state, k)) for k, v in learned.items()}
-        bad = jnp.where((state.bad_update < 0) & ~finite, state.updates, state.bad_update)
+        # The replay buffer and envs are untouched by updates, so they need no guard.
+        learned, bad = commit_if_finite(
+            learned, {k: getattr(state, k) for k in learned}, (c_loss, a_loss, t_loss), state.updates, state.bad_update
+        )
         new = state.replace(**learned, bad_update=bad, key=key)
         metrics = UpdateMetrics(c_loss, a_loss, t_loss, alpha, jnp.mean(q_pred), -jnp.mean(log_prob))
         return new, metrics
@@ -258,28 +229,4 @@ def make_sac(config: TrainConfig) -> SAC:
         state, metrics = jax.lax.scan(lambda s, _: update(s, hp), state, None, config.updates_per_step)
         return state, jax.tree.map(jnp.mean, metrics)
 
-    def train_iterations(state: SACState, hp: Hyperparams, iterations: int) -> tuple[SACState, UpdateMetrics]:
-        """``iterations`` collect-and-update iterations as one scan (a training chunk)."""
-        return jax.lax.scan(lambda s, _: iteration(s, hp), state, None, iterations)
-
-    def evaluate(state: SACState, key: jax.Array) -> EvalMetrics:
-        """Deterministic episodes on ``eval_episodes`` fresh tasks."""
-        return run_episodes(env, lambda obs: policy(state, obs), key, config.eval_episodes)
-
-    return SAC(env, init, warmup, train_iterations, update, evaluate, policy)
-
-
-def make_train(config: TrainConfig) -> Callable[[jax.Array, Hyperparams], tuple[SACState, UpdateMetrics]]:
-    """A pure ``train(key, hp) -> (state, metrics per iteration)`` for the whole run.
-
-    ``jax.jit(jax.vmap(make_train(cfg), in_axes=(0, None)))(keys, cfg.hyperparams())``
-    trains one agent per key in a single program.
-    """
-    sac = make_sac(config)
-    iterations = max(0, (config.total_steps - config.warmup_steps) // config.num_envs)
-
-    def train(key: jax.Array, hp: Hyperparams):
-        state = sac.warmup(sac.init(key, hp))
-        return sac.train_iterations(state, hp, iterations)
-
-    return train
+    return make_trainer(env, init, warmup, iteration, policy, config.eval_episodes, update)

@@ -8,21 +8,23 @@ Continuous Control Using Generalized Advantage Estimation" (arXiv 1506.02438).
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
-import distrax
 import jax
 import jax.numpy as jnp
 import optax
 from brax.envs.base import State
 from flax import struct
 
-from seac_jax.configs import PPOConfig, PPOHyperparams
-from seac_jax.env import PointMassEnv
-from seac_jax.networks import GaussianPolicy, ValueNet, deterministic_action
+from seac_jax.algos.trainer import Trainer, make_trainer
+from seac_jax.algos.updates import commit_if_finite, gradient_step, schedule_scale, transition_discount
+from seac_jax.configs import PPOConfig
+from seac_jax.networks import GaussianPolicy, ValueNet, deterministic_action, pre_tanh_log_prob
 from seac_jax.normalization import RunningStats, normalize, stats_init, stats_update
-from seac_jax.rollout import EvalMetrics, env_step_batch, make_env, reset_batch, run_episodes
+from seac_jax.plan import step_plan
+from seac_jax.rollout import env_step_batch, reset_batch
+
+PPOHyperparams = Any
 
 # --------------------------------------------------------------------------- losses
 
@@ -60,19 +62,6 @@ def value_loss(values, old_values, returns, clip_eps):
     rollout's values (the larger of the clipped and unclipped errors, as in baselines)."""
     clipped = old_values + jnp.clip(values - old_values, -clip_eps, clip_eps)
     return 0.5 * jnp.mean(jnp.maximum((values - returns) ** 2, (clipped - returns) ** 2))
-
-
-# --------------------------------------------------------------------------- policy
-
-
-def pre_tanh_log_prob(mean, log_std, pre_tanh):
-    """Log-prob of the squashed action tanh(pre_tanh), computed from the pre-squash value.
-
-    Same density as ``networks.tanh_gaussian`` but without atanh, which is infinite for
-    float32 samples that round to +-1.
-    """
-    base = jnp.sum(distrax.Normal(mean, jnp.exp(log_std)).log_prob(pre_tanh), axis=-1)
-    return base - jnp.sum(distrax.Tanh().forward_log_det_jacobian(pre_tanh), axis=-1)
 
 
 class _Acted(NamedTuple):
@@ -129,19 +118,10 @@ class PPOMetrics(NamedTuple):
     clip_fraction: jax.Array
 
 
-class PPO(NamedTuple):
-    """The pure functions of one configured PPO trainer."""
-
-    env: PointMassEnv
-    init: Callable[[jax.Array, PPOHyperparams], PPOState]
-    warmup: Callable[[PPOState], PPOState]
-    train_iterations: Callable[[PPOState, PPOHyperparams, int], tuple[PPOState, PPOMetrics]]
-    evaluate: Callable[[PPOState, jax.Array], EvalMetrics]
-    policy: Callable[[PPOState, jax.Array], jax.Array]
-
-
-def make_ppo(config: PPOConfig) -> PPO:
+def make_ppo(config: PPOConfig) -> Trainer:
     """Build the PPO functions for a static config (elastic when the action has a duration)."""
+    from seac_jax.algos import make_env
+
     env = make_env(config)
     action_dim = env.action_size
     actor = GaussianPolicy(config.actor_widths, action_dim)
@@ -149,8 +129,7 @@ def make_ppo(config: PPOConfig) -> PPO:
     num_envs, unroll = config.num_envs, config.unroll_length
     rollout_size = config.rollout_size
     minibatch = rollout_size // config.minibatches
-    iterations_total = max(1, config.total_steps // rollout_size)
-    updates_total = iterations_total * config.epochs * config.minibatches
+    plan = step_plan(config)
     tx = optax.chain(
         optax.clip_by_global_norm(config.max_grad_norm),
         optax.inject_hyperparams(optax.adam)(learning_rate=1.0),  # rate set every step
@@ -185,11 +164,6 @@ def make_ppo(config: PPOConfig) -> PPO:
         mean, _ = actor.apply(state.actor_params, norm(state.obs_stats, obs))
         return deterministic_action(mean)
 
-    def discount_of(elapsed, hp):
-        if config.time_aware_discount:
-            return hp.gamma ** (elapsed / hp.reference_duration)
-        return jnp.broadcast_to(hp.gamma, elapsed.shape)
-
     def rollout(state: PPOState, hp: PPOHyperparams) -> tuple[PPOState, RolloutStep]:
         """unroll_length vectorised env steps with the current policy and frozen statistics."""
 
@@ -209,7 +183,7 @@ def make_ppo(config: PPOConfig) -> PPO:
                 reward=hp.reward_scale * tr.reward,
                 terminated=tr.terminated,
                 done=jnp.maximum(tr.terminated, tr.truncated),
-                discount=discount_of(tr.elapsed, hp),
+                discount=transition_discount(hp.gamma, tr.elapsed, hp.reference_duration, config.time_aware_discount),
             )
             return (nxt, key), step
 
@@ -253,18 +227,10 @@ def make_ppo(config: PPOConfig) -> PPO:
     def minibatch_update(carry, batch, hp):
         params, opt_state, stats, updates, bad = carry
         (loss, metrics), grads = jax.value_and_grad(loss_fn, has_aux=True)(params, stats, batch, hp)
-        progress = jnp.minimum(updates.astype(jnp.float32) / updates_total, 1.0)
-        lr = hp.learning_rate * (1.0 - (1.0 - hp.lr_final_fraction) * progress)
-        clip_state, adam_state = opt_state
-        adam_state = adam_state._replace(hyperparams={**adam_state.hyperparams, "learning_rate": lr})
-        # optax mixes int32 counters with floats internally; the suite runs strict promotion.
-        with jax.numpy_dtype_promotion("standard"):
-            upd, new_opt = tx.update(grads, (clip_state, adam_state), params)
-        new_params = optax.apply_updates(params, upd)
-        ok = jnp.isfinite(loss) & (bad < 0)
-        keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(ok, n, o), new, old)  # noqa: E731
-        bad = jnp.where((bad < 0) & ~jnp.isfinite(loss), updates, bad)
-        return (keep(new_params, params), keep(new_opt, opt_state), stats, updates + 1, bad), metrics
+        lr = hp.learning_rate * schedule_scale(hp.lr_final_fraction, updates, plan.total_updates)
+        new_params, new_opt = gradient_step(tx, grads, opt_state, params, lr)
+        (params, opt_state), bad = commit_if_finite((new_params, new_opt), (params, opt_state), loss, updates, bad)
+        return (params, opt_state, stats, updates + 1, bad), metrics
 
     def iteration(state: PPOState, hp: PPOHyperparams) -> tuple[PPOState, PPOMetrics]:
         """Roll out, compute GAE, run epochs of shuffled minibatch updates, update statistics."""
@@ -298,27 +264,4 @@ def make_ppo(config: PPOConfig) -> PPO:
         )
         return new, jax.tree.map(jnp.mean, metrics)
 
-    def train_iterations(state: PPOState, hp: PPOHyperparams, iterations: int) -> tuple[PPOState, PPOMetrics]:
-        """``iterations`` rollout-and-update iterations as one scan (a training chunk)."""
-        return jax.lax.scan(lambda s, _: iteration(s, hp), state, None, iterations)
-
-    def evaluate(state: PPOState, key: jax.Array) -> EvalMetrics:
-        """Deterministic episodes on ``eval_episodes`` fresh tasks."""
-        return run_episodes(env, lambda obs: policy(state, obs), key, config.eval_episodes)
-
-    return PPO(env, init, warmup, train_iterations, evaluate, policy)
-
-
-def make_train(config: PPOConfig) -> Callable[[jax.Array, PPOHyperparams], tuple[PPOState, PPOMetrics]]:
-    """A pure ``train(key, hp) -> (state, metrics per iteration)`` for the whole run.
-
-    ``jax.jit(jax.vmap(make_train(cfg), in_axes=(0, None)))(keys, cfg.hyperparams())``
-    trains one agent per key in a single program.
-    """
-    ppo = make_ppo(config)
-    iterations = max(1, config.total_steps // config.rollout_size)
-
-    def train(key: jax.Array, hp: PPOHyperparams):
-        return ppo.train_iterations(ppo.init(key, hp), hp, iterations)
-
-    return train
+    return make_trainer(env, init, warmup, iteration, policy, config.eval_episodes)

@@ -1,0 +1,67 @@
+"""The shape every algorithm has: a ``Trainer`` of pure functions, run for a traced number
+of iterations, evaluated on fresh tasks, and trained end to end by ``make_train``."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from seac_jax.env import PointMassEnv
+from seac_jax.rollout import EvalMetrics, run_episodes
+
+State = Any
+Hyperparams = Any
+Metrics = Any
+
+
+class Trainer(NamedTuple):
+    """The pure functions of one configured algorithm (no jit of their own: jit at the top).
+
+    ``train_iterations(state, hp, n)`` takes ``n`` as data, so one compiled program runs a
+    chunk of any length; it returns the metrics' means over the ``n`` iterations.
+    """
+
+    env: PointMassEnv
+    init: Callable[[jax.Array, Hyperparams], State]
+    """Fresh networks, optimizers, buffers and tasks."""
+    warmup: Callable[[State], State]
+    """What comes before the first update (uniform random actions for SAC; none for PPO)."""
+    iteration: Callable[[State, Hyperparams], tuple[State, Metrics]]
+    """Collect and learn once."""
+    train_iterations: Callable[[State, Hyperparams, jax.Array], tuple[State, Metrics]]
+    evaluate: Callable[[State, jax.Array], EvalMetrics]
+    """Deterministic episodes on ``eval_episodes`` fresh tasks."""
+    policy: Callable[[State, jax.Array], jax.Array]
+    """Deterministic actions for a batch of observations."""
+    update: Callable[[State, Hyperparams], tuple[State, Metrics]] | None = None
+    """One gradient update alone, where the algorithm has one (SAC)."""
+
+
+def run_iterations(iteration, state: State, hp: Hyperparams, iterations: jax.Array) -> tuple[State, Metrics]:
+    """``iterations`` (traced) applications of ``iteration``; the metrics' means over them."""
+    zeros = jax.tree.map(lambda m: jnp.zeros(m.shape, m.dtype), jax.eval_shape(lambda: iteration(state, hp)[1]))
+
+    def body(_, carry):
+        current, total = carry
+        current, metrics = iteration(current, hp)
+        return current, jax.tree.map(jnp.add, total, metrics)
+
+    iterations = jnp.asarray(iterations, jnp.int32)
+    state, total = jax.lax.fori_loop(0, iterations, body, (state, zeros))
+    count = jnp.maximum(iterations, 1).astype(jnp.float32)
+    return state, jax.tree.map(lambda t: t / count, total)
+
+
+def make_trainer(env: PointMassEnv, init, warmup, iteration, policy, eval_episodes: int, update=None) -> Trainer:
+    """A Trainer from an algorithm's own pieces (the chunk runner and evaluation are shared)."""
+
+    def train_iterations(state, hp, iterations):
+        return run_iterations(iteration, state, hp, iterations)
+
+    def evaluate(state, key):
+        return run_episodes(env, lambda obs: policy(state, obs), key, eval_episodes)
+
+    return Trainer(env, init, warmup, iteration, train_iterations, evaluate, policy, update)

@@ -1,0 +1,253 @@
+"""The training loop every entry point runs: compile once, run chunks of the step plan,
+evaluate, log to sinks, checkpoint, stop on a signal, resume, and the final evaluation.
+
+``train(config)`` trains one seed (or ``seeds=[...]``, vmapped in one program) and
+returns ``(state, history)``; the CLI (``seac_jax.train``), the seed runner and the
+benchmarks are thin layers over it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+
+import jax
+import numpy as np
+
+from seac_jax.algos import make_algorithm
+from seac_jax.checkpoint import RunCheckpointer
+from seac_jax.configs import Config
+from seac_jax.plan import step_plan
+from seac_jax.programs import make_programs, run_keys
+from seac_jax.resume import restore_compatible
+from seac_jax.rollout import summarize
+from seac_jax.run_dir import CHECKPOINT_DIR, clear_run, holds_run, write_run_config
+from seac_jax.sinks import Callback, MetricsFile, ProgressBar, Sink
+
+FINAL_EVAL_EPISODES = 1000
+# The final evaluation uses its own key stream, apart from training and periodic evals.
+FINAL_EVAL_SEED_OFFSET = 1_000_003
+# One checkpoint about every million env steps (~30 s of the default SEAC run); three kept.
+DEFAULT_CHECKPOINT_EVERY = 1_048_576
+DEFAULT_KEEP = 3
+
+
+class NonFiniteLossError(RuntimeError):
+    """Training produced a NaN or infinite loss or parameter; the state holds the last good update."""
+
+
+class TrainingInterrupted(Exception):
+    """SIGINT or SIGTERM stopped the run at a chunk boundary (after saving a checkpoint
+    when the run has a directory)."""
+
+    def __init__(self, state, history: list[dict], checkpoint_dir: str | None):
+        self.state = state
+        self.history = history
+        self.checkpoint_dir = checkpoint_dir
+        super().__init__(f"interrupted at env step {history[-1]['env_steps'] if history else 0}")
+
+
+@contextlib.contextmanager
+def stop_requests():
+    """The first SIGINT/SIGTERM asks the loop to stop at the next chunk boundary (so a
+    checkpoint can be saved); a second one interrupts at once."""
+    requested: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield requested  # signal handlers can only be installed from the main thread
+        return
+
+    def handler(signum, frame):
+        if requested:
+            raise KeyboardInterrupt
+        requested.append(signum)
+        print(
+            f"\n{signal.Signals(signum).name}: stopping after the current chunk to save a checkpoint "
+            "(send it again to stop at once)",
+            file=sys.stderr,
+        )
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield requested
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+def _per_seed(tree, vmapped: bool):
+    """Host values: floats of one seed, or lists over the seeds."""
+    return jax.tree.map(lambda x: np.asarray(x).tolist() if vmapped else float(np.asarray(x)), tree)
+
+
+def _evaluation(metrics, vmapped: bool) -> dict:
+    """The evaluation summary: numbers, or per-seed lists of them."""
+    if not vmapped:
+        return summarize(metrics)
+    host = jax.tree.map(np.asarray, metrics)
+    seeds = [summarize(jax.tree.map(lambda x, i=i: x[i], host)) for i in range(host.reached_goal.shape[0])]
+    return {name: [s[name] for s in seeds] for name in seeds[0]}
+
+
+def _first(x) -> int:
+    """A counter of the state (seed 0's when vmapped)."""
+    return int(np.asarray(x).reshape(-1)[0])
+
+
+def train(
+    config: Config,
+    run_dir: str | None = None,
+    progress: bool = False,
+    log: Callable[[dict], None] | None = None,
+    checkpoint_every: int | None = DEFAULT_CHECKPOINT_EVERY,
+    keep: int = DEFAULT_KEEP,
+    resume: bool = False,
+    report: Callable[[str], None] | None = None,
+    overwrite: bool = False,
+    seeds: Sequence[int] | None = None,
+    budget_s: float | None = None,
+    sinks: Sequence[Sink] = (),
+):
+    """Train one agent (or one per seed in ``seeds``, vmapped); returns (final state, log lines).
+
+    Each log line has env_steps, updates, wall_time (s since start, compilation included,
+    summed over resumed sessions), the mean losses and alpha of the interval, and the
+    evaluation of that moment (per-seed lists with ``seeds``). With a ``run_dir``, a
+    checkpoint of the whole run is saved at the first chunk boundary after every
+    ``checkpoint_every`` env steps (0: only at the end), at the end, and when SIGINT/SIGTERM
+    stops the run (``TrainingInterrupted``); ``None`` saves none. ``resume`` continues from
+    the newest good checkpoint in ``run_dir`` and ends bit-identical to a run never
+    interrupted. A ``run_dir`` that already holds a run raises FileExistsError unless
+    ``resume`` or ``overwrite``. ``budget_s`` stops at the first evaluation after that many
+    seconds (the history then ends before the plan's last env step).
+    """
+    config.validate()
+    if run_dir is not None and not resume and holds_run(run_dir):
+        if not overwrite:
+            raise FileExistsError(f"{run_dir} already holds a run; pass resume=True or overwrite=True")
+        clear_run(run_dir)
+    if checkpoint_every is not None and (not isinstance(checkpoint_every, int) or checkpoint_every < 0):
+        raise ValueError(f"checkpoint_every={checkpoint_every!r} must be an integer >= 0 or None")
+    if resume and (run_dir is None or checkpoint_every is None):
+        raise ValueError("resume=True needs a run_dir and checkpoints (checkpoint_every not None)")
+    report = report or (lambda text: print(text, file=sys.stderr))
+    start = time.perf_counter()
+    vmapped = seeds is not None
+    layout = list(seeds) if vmapped else config.seed
+    trainer = make_algorithm(config)
+    programs = make_programs(trainer, vmapped)
+    plan = step_plan(config)
+    hp = config.hyperparams()
+
+    checkpointer = None
+    if run_dir is not None and checkpoint_every is not None:
+        checkpointer = RunCheckpointer(os.path.join(run_dir, CHECKPOINT_DIR), keep=keep)
+    restored = None
+    try:
+        if resume:
+            restored = restore_compatible(config, trainer, layout, checkpointer, report)
+        if restored is not None:
+            state, eval_key = restored.payload["train_state"], restored.payload["eval_key"]
+            done = int(restored.meta["done_iters"])
+            history: list[dict] = list(restored.meta["history"])
+            start -= float(restored.meta["wall_time"])
+            report(f"resumed from {restored.path} (env step {_first(state.env_steps)})")
+        else:
+            if resume:
+                report(f"no checkpoint to resume in {run_dir}; starting from the beginning")
+            train_key, eval_key = run_keys(layout)
+            state = programs.warmup(programs.init(train_key, hp))
+            done, history = 0, []
+    except BaseException:
+        if checkpointer is not None:
+            checkpointer.close()
+        raise
+
+    if run_dir is not None:
+        write_run_config(run_dir, config)
+    sinks = list(sinks)
+    if run_dir is not None:
+        sinks.append(MetricsFile(os.path.join(run_dir, "metrics.jsonl")))
+    if progress:
+        sinks.append(ProgressBar(config.total_steps))
+    if log is not None:
+        sinks.append(Callback(log))
+
+    def save() -> int:
+        checkpointer.save(
+            _first(state.env_steps),
+            {"train_state": state, "eval_key": eval_key},
+            {"config": config.to_json(), "seeds": layout, "done_iters": done, "history": history,
+             "wall_time": time.perf_counter() - start},
+        )
+        return _first(state.env_steps)
+
+    saved_at = restored.step if restored is not None else None
+    opened: list[Sink] = []
+    try:
+        for sink in sinks:
+            sink.open(history)
+            opened.append(sink)
+        with stop_requests() as stop:
+            while done < plan.iterations:
+                n = plan.chunk_after(done)
+                updates_before, steps_before = _first(state.updates), _first(state.env_steps)
+                t0 = time.perf_counter()
+                state, metrics = programs.chunk(state, hp, np.int32(n))
+                jax.block_until_ready(state)
+                chunk_s = time.perf_counter() - t0
+                done += n
+                bad = np.asarray(state.bad_update)
+                if (bad >= 0).any():
+                    raise NonFiniteLossError(
+                        f"non-finite loss or parameters at gradient update {int(bad.max())} "
+                        f"(env steps <= {_first(state.env_steps)}); the returned state is the last good one"
+                    )
+                eval_key, keys = programs.split(eval_key)
+                line = {
+                    "env_steps": _first(state.env_steps),
+                    "updates": _first(state.updates),
+                    "wall_time": time.perf_counter() - start,
+                    "env_steps_per_s": n * plan.steps_per_iteration / chunk_s,
+                    "updates_per_s": (_first(state.updates) - updates_before) / chunk_s,
+                    **_per_seed(metrics._asdict(), vmapped),
+                    "eval": _evaluation(programs.evaluate(state, keys), vmapped),
+                }
+                history.append(line)
+                for sink in opened:
+                    sink.write(line)
+                if checkpointer is not None and checkpoint_every and (
+                    line["env_steps"] // checkpoint_every > steps_before // checkpoint_every
+                ):
+                    saved_at = save()
+                if budget_s is not None and time.perf_counter() - start > budget_s:
+                    break
+                if stop and done < plan.iterations:
+                    if checkpointer is not None and saved_at != _first(state.env_steps):
+                        saved_at = save()
+                    raise TrainingInterrupted(state, history, checkpointer.directory if checkpointer else None)
+        if checkpointer is not None and saved_at != _first(state.env_steps):
+            save()
+    finally:
+        for sink in opened:
+            sink.close()
+        if checkpointer is not None:
+            checkpointer.close()  # async writes finish before anything else happens
+    return state, history
+
+
+def final_evaluation(config: Config, state, episodes: int = FINAL_EVAL_EPISODES, vmapped: bool = False) -> dict:
+    """Deterministic evaluation on fresh tasks from a key used nowhere else.
+
+    The key depends on the seed only, so runs of different algorithms with one seed are
+    evaluated on the same tasks (with ``vmapped``, every seed's policy meets config.seed's tasks).
+    """
+    trainer = make_algorithm(dataclasses.replace(config, eval_episodes=episodes))
+    key = jax.random.key(config.seed + FINAL_EVAL_SEED_OFFSET)
+    evaluate = jax.vmap(trainer.evaluate, in_axes=(0, None)) if vmapped else trainer.evaluate
+    return _evaluation(jax.jit(evaluate)(state, key), vmapped)

@@ -1,0 +1,65 @@
+"""The jitted programs of a run, for one seed or several vmapped, and the keys they start from.
+
+Seed ``s`` of a several-seed run is the same computation as a run of seed ``s`` alone: its
+train key and its evaluation keys are split from ``jax.random.key(s)`` the same way.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
+
+import jax
+import numpy as np
+
+from seac_jax.algos.trainer import Trainer
+
+
+class Programs(NamedTuple):
+    """The compiled-once functions the training loop calls."""
+
+    init: Callable
+    """(train keys, hp) -> fresh state."""
+    warmup: Callable
+    """state -> state after the warm-up (donates its input)."""
+    chunk: Callable
+    """(state, hp, iterations) -> (state, mean metrics); donates the state."""
+    evaluate: Callable
+    """(state, keys) -> per-task EvalMetrics."""
+    split: Callable
+    """eval keys -> (next eval keys, keys for this evaluation)."""
+
+
+def _split_pair(key):
+    first, second = jax.random.split(key)
+    return first, second
+
+
+def run_keys(seeds: int | Sequence[int]) -> tuple[jax.Array, jax.Array]:
+    """(train key, evaluation key) of one seed, or stacked ones of several."""
+    if isinstance(seeds, int):
+        return _split_pair(jax.random.key(seeds))
+    return jax.vmap(_split_pair)(jax.vmap(jax.random.key)(np.asarray(seeds, np.uint32)))
+
+
+def make_programs(trainer: Trainer, vmapped: bool) -> Programs:
+    """jit the trainer's functions, vmapped over a leading seed axis when ``vmapped``."""
+    over = (lambda f, **kw: jax.vmap(f, **kw)) if vmapped else (lambda f, **kw: f)
+    return Programs(
+        init=jax.jit(over(trainer.init, in_axes=(0, None))),
+        warmup=jax.jit(over(trainer.warmup), donate_argnums=0),
+        chunk=jax.jit(over(trainer.train_iterations, in_axes=(0, None, None)), donate_argnums=0),
+        evaluate=jax.jit(over(trainer.evaluate)),
+        split=jax.jit(over(_split_pair)),
+    )
+
+
+def state_shape(trainer: Trainer, config, seeds: int | Sequence[int]):
+    """The abstract checkpoint payload of a run (nothing is computed or compiled)."""
+    train_key, _ = run_keys(seeds)
+    hp = config.hyperparams()
+
+    def payload(key):
+        return {"train_state": trainer.warmup(trainer.init(key, hp)), "eval_key": key}
+
+    return jax.eval_shape(jax.vmap(payload) if not isinstance(seeds, int) else payload, train_key)

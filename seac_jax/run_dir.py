@@ -1,0 +1,61 @@
+"""A run directory: what a run writes there, how to tell one holds a run, and its config."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+
+from seac_jax.configs import Config, config_from_json
+
+CHECKPOINT_DIR = "checkpoints"
+# What a run writes into its dir (removed by overwrite; their presence means "a run is here").
+RUN_FILES = ("config.json", "metrics.jsonl", "final_eval.json", "policy.npz")
+
+
+def default_run_dir(algo: str, seed: int) -> str:
+    """Where a run goes when no directory is named: runs/<algo>-<seed>."""
+    return os.path.join("runs", f"{algo}-{seed}")
+
+
+def holds_run(run_dir: str) -> bool:
+    """Whether a directory already holds (part of) a training run."""
+    return any(os.path.exists(os.path.join(run_dir, name)) for name in RUN_FILES + (CHECKPOINT_DIR,))
+
+
+def clear_run(run_dir: str) -> None:
+    """Remove what a run wrote into its dir (and nothing else)."""
+    for name in RUN_FILES:
+        path = os.path.join(run_dir, name)
+        if os.path.exists(path):
+            os.remove(path)
+    shutil.rmtree(os.path.join(run_dir, CHECKPOINT_DIR), ignore_errors=True)
+
+
+def read_run_config(run_dir: str) -> dict:
+    """The config.json of a run dir, as a dict."""
+    with open(os.path.join(run_dir, "config.json")) as f:
+        return json.load(f)
+
+
+def load_run_config(run_dir: str) -> Config:
+    """The config a run dir was trained with."""
+    return config_from_json(read_run_config(run_dir))
+
+
+def write_run_config(run_dir: str, config: Config) -> None:
+    """Write config.json (creating the dir)."""
+    os.makedirs(run_dir, exist_ok=True)
+    with open(os.path.join(run_dir, "config.json"), "w") as f:
+        json.dump(config.to_json(), f, indent=2)
+
+
+def json_config(config: Config) -> dict:
+    """The config as it reads back from JSON (tuples become lists)."""
+    return json.loads(json.dumps(config.to_json()))
+
+
+def config_changes(stored: dict, config: Config) -> list[str]:
+    """'field: old -> new' for every field that differs from a stored config."""
+    new = json_config(config)
+    return [f"{k}: {stored.get(k)!r} -> {new[k]!r}" for k in new if stored.get(k) != new[k]]
