@@ -10,6 +10,7 @@ import re
 import pytest
 
 from benchmarks import report
+from benchmarks.report import collect, labels, tables
 
 # About four minutes (every trainer compiles once): run by .ci/run after the default tests.
 pytestmark = pytest.mark.slow
@@ -46,8 +47,8 @@ def test_every_figure_is_written_and_shown(tiny_report):
 
 def test_every_table_entry_is_produced_and_finite(tiny_report):
     data = json.loads((tiny_report / "report.json").read_text())
-    rows = report.main_table(data)
-    assert [r["algo"] for r in rows] == list(report.ALGOS)
+    rows = tables.main_table(data)
+    assert [r["algo"] for r in rows] == list(labels.ALGOS)
     for row in rows:
         for key, value in row.items():
             if key.startswith("paper") or key == "algo":
@@ -91,8 +92,8 @@ def test_resume_goes_on_from_the_finished_stages(tiny_report, tmp_path, monkeypa
     def must_not_run(*args, **kwargs):
         raise AssertionError("a finished stage ran again")
 
-    monkeypatch.setattr(report, "run_algorithm", must_not_run)
-    monkeypatch.setattr(report.peers, "brax_trainers", must_not_run)
+    monkeypatch.setattr(collect, "run_algorithm", must_not_run)
+    monkeypatch.setattr(collect.peers, "brax_trainers", must_not_run)
     # Other flags than the killed run's are refused, naming what changed; nothing is lost.
     with pytest.raises(SystemExit, match="seeds: \\[0\\] -> \\[0, 1\\]"):
         report.main(["--tiny", "--seeds", "2", "--out", str(tmp_path), "--resume"])

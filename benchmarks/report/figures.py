@@ -1,4 +1,4 @@
-"""The report's figures, drawn from its JSON alone (so they can be redrawn without training)."""
+"""The report's five figures, drawn from report.json's data alone (so they can be redrawn without training)."""
 
 from __future__ import annotations
 
@@ -10,13 +10,15 @@ matplotlib.use("Agg")  # files only; no display needed
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from benchmarks.report.labels import LABELS, PEER_ALGOS  # noqa: E402
+from benchmarks.report.tables import main_table  # noqa: E402
+
 COLORS = {"seac": "#d62728", "sac": "#1f77b4", "eppo": "#ff7f0e", "ppo": "#2ca02c"}
-LABELS = {"seac": "SEAC", "sac": "SAC (5 Hz)", "eppo": "elastic PPO", "ppo": "PPO (5 Hz)"}
-PEER_STYLE = {
-    "brax_sac_5hz": ("sac", "Brax SAC (5 Hz)"),
-    "brax_sac_elastic": ("seac", "Brax SAC, elastic"),
-    "brax_ppo_5hz": ("ppo", "Brax PPO (5 Hz)"),
-    "brax_ppo_elastic": ("eppo", "Brax PPO, elastic"),
+PEER_LABELS = {
+    "brax_sac_5hz": "Brax SAC (5 Hz)",
+    "brax_sac_elastic": "Brax SAC, elastic",
+    "brax_ppo_5hz": "Brax PPO (5 Hz)",
+    "brax_ppo_elastic": "Brax PPO, elastic",
 }
 STEPS_SHOWN = 30  # control steps above this (time-outs: 500) are counted, not drawn
 
@@ -43,7 +45,7 @@ def _learning(data: dict, out_dir: str, metric: str, ylabel: str, name: str, log
         x, mean, lo, hi = _curve(run, metric)
         lines.append((x, mean, lo, hi, COLORS[algo], "-", f"{LABELS[algo]} (ours, {len(run['seeds'])} seeds)", True))
     for peer, run in data.get("peers", {}).items():
-        algo, label = PEER_STYLE[peer]
+        algo, label = PEER_ALGOS[peer], PEER_LABELS[peer]
         x, mean, lo, hi = _curve(run, metric)
         lines.append((x, mean, lo, hi, COLORS[algo], "--", label, False))
     # A log x axis cannot show step 0 (Brax evaluates before training): those points are left
@@ -148,8 +150,6 @@ def _control_steps(data: dict, out_dir: str) -> str:
 
 
 def _table(data: dict, out_dir: str) -> str:
-    from benchmarks.report import main_table
-
     rows = main_table(data)
     labels = [
         ("success", lambda r: f"{100 * r['success_rate']:.1f}%"),

@@ -1,0 +1,63 @@
+"""The paper's experiment on our env, side by side with peers, as a report with figures.
+
+    python -m benchmarks.report --out reports/NAME [--seeds N] [--budget-minutes M]
+    python -m benchmarks.report --from-json reports/NAME/report.json [--out DIR]
+
+Trains SEAC, SAC (5 Hz), PPO (5 Hz) and elastic PPO on their default presets with N seeds
+each (the seeds of one algorithm vmapped in one program), evaluates every seed on the same
+100 tasks (one task seed for all algorithms, as the paper does) and on 1000 more, runs Brax's
+own SAC and PPO trainers on the same env (5 Hz and elastic), a single-env Python loop, and
+the env and training throughput benchmarks, and writes ``report.md``, five PNG figures and
+``report.json`` (every number; ``--from-json`` redraws figures and tables from it without
+training).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+from benchmarks.report import collect, markdown
+
+__all__ = ["main"]
+
+
+def main(argv=None) -> int:
+    """CLI entry point: ``python -m benchmarks.report`` (train and report, or redraw with --from-json)."""
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.report", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", default=None, help="report directory (default reports/<date>, or beside --from-json)")
+    parser.add_argument("--seeds", type=int, default=2, help="seeds per algorithm, vmapped (default 2)")
+    parser.add_argument("--budget-minutes", type=float, default=10.0,
+                        help="wall-clock cap per algorithm's training (all seeds); a run that reaches it stops at "
+                        "its next evaluation (default 10: the default presets finish well inside it)")
+    parser.add_argument("--peer-budget-minutes", type=float, default=4.0,
+                        help="wall-clock cap per Brax trainer run (default 4)")
+    parser.add_argument("--tiny", action="store_true", help="a few thousand steps per algorithm (smoke test)")
+    parser.add_argument("--from-json", default=None, help="redraw a report from its report.json, no training")
+    parser.add_argument("--resume", action="store_true",
+                        help="go on from the stages a killed run left in --out/partial.json (same flags)")
+    args = parser.parse_args(argv)
+    if args.seeds < 1:
+        parser.error(f"--seeds={args.seeds} must be >= 1")
+    if not (args.budget_minutes > 0 and args.peer_budget_minutes > 0):
+        parser.error("--budget-minutes and --peer-budget-minutes must be > 0")
+    if args.from_json:
+        with open(args.from_json) as f:
+            data = json.load(f)
+        out = args.out or os.path.dirname(os.path.abspath(args.from_json))
+        markdown.render(data, out)
+        print(f"redrew {out}/report.md from {args.from_json}")
+        return 0
+    args.out = args.out or os.path.join("reports", time.strftime("%Y-%m-%d"))
+    os.makedirs(args.out, exist_ok=True)
+    start = time.perf_counter()
+
+    def say(text: str) -> None:
+        print(f"[{time.perf_counter() - start:7.0f} s] {text}", flush=True)
+
+    data = collect.collect(args, say)
+    markdown.render(data, args.out)
+    say(f"wrote {args.out}/report.md, report.json and figures")
+    return 0

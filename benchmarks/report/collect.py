@@ -1,0 +1,199 @@
+"""Runs the report's stages (training, evaluation, peers, throughput) and assembles report.json's data."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+
+import jax
+import numpy as np
+
+# The library pieces the report uses, together (their homes may move; re-point these lines).
+from benchmarks import peers, train_throughput
+from benchmarks.results_io import machine_info
+from benchmarks.seeds import evaluate_seeds, train_seeds
+from seac_jax import policy as policy_module
+from seac_jax.configs import preset
+from seac_jax.evaluate import traces
+from seac_jax.learning_curve import first_reaching
+from seac_jax.rollout import summarize
+from seac_jax.train import make_algorithm
+
+from benchmarks.report.labels import ALGOS, LABELS, SUCCESS_LEVELS
+
+# The 100 tasks every algorithm meets (the paper's "one uniform seed"), and 1000 others.
+TASKS_100_SEED = 2024
+TASKS_1000_SEED = 2025
+EXAMPLE_TASKS = 4
+# Compute energy per decision is estimated, not measured: an embedded board of the Raspberry
+# Pi 4 class reaches ~13 GFLOP/s float32 at ~4 W, about 0.3 nJ per FLOP.
+JOULES_PER_FLOP = 3e-10
+# The paper's numbers (REFERENCE.md; read off its figures, 1.2 M steps, one env).
+PAPER = {
+    "seac": {"mean_return": 95.0, "median_control_steps": 3, "mean_task_time": 0.9, "model_kb": 282.5},
+    "sac": {"mean_return": 92.5, "median_control_steps": 4, "mean_task_time": 0.9, "model_kb": 280.5},
+    "ppo": {"mean_return": 91.0, "median_control_steps": 4, "mean_task_time": 0.9},
+    "eppo": {},
+}
+
+
+def tiny_overrides(algo: str) -> dict:
+    """Settings for a smoke run of a few thousand steps (the end-to-end test)."""
+    common = dict(num_envs=16, actor_widths=(16,), critic_widths=(16,), eval_episodes=16, substeps=4)
+    if algo in ("seac", "sac"):
+        return common | dict(total_steps=2048, batch_size=32, buffer_size=1024, warmup_steps=64,
+                             updates_per_step=2, eval_every=512)
+    return common | dict(total_steps=4096, unroll_length=8, minibatches=2, eval_every=1024)
+
+
+def _decision_us(pol, repeats: int = 2000) -> float:
+    obs = np.zeros(11, np.float32)
+    pol.act(obs)
+    start = time.perf_counter()
+    for _ in range(repeats):
+        pol.act(obs)
+    return (time.perf_counter() - start) / repeats * 1e6
+
+
+def run_algorithm(algo: str, seeds: list[int], budget_s: float, out_dir: str, tiny: bool,
+                  say: Callable[[str], None]) -> dict:
+    """Train, evaluate and export one algorithm; every number the report needs from it."""
+    config = preset("default", algo, **(tiny_overrides(algo) if tiny else {}))
+    runs = train_seeds(config, seeds, budget_s=budget_s, progress=say)
+    tasks100 = evaluate_seeds(runs, jax.random.key(TASKS_100_SEED), 100)
+    tasks1000 = evaluate_seeds(runs, jax.random.key(TASKS_1000_SEED), 1000)
+    per_seed_1000 = [summarize(jax.tree.map(lambda x, i=i: x[i], tasks1000)) for i in range(len(seeds))]
+    path = os.path.join(out_dir, "policies", f"{algo}.npz")
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    policy_module.export(runs.state(0), path, make_algorithm(config).env.params)
+    pol = policy_module.load(path)
+    return {
+        "config": config.to_json(),
+        "seeds": seeds,
+        "curve": runs.curve,
+        "train_wall_s": runs.wall_s,
+        "stopped_by_budget": runs.stopped_by_budget,
+        "env_steps": runs.curve[-1]["env_steps"] if runs.curve else 0,
+        "time_to": {str(level): first_reaching(runs.curve, level) for level in SUCCESS_LEVELS},
+        "tasks100": {
+            "control_steps": tasks100.control_steps.tolist(),
+            "reached_goal": tasks100.reached_goal.tolist(),
+            "task_time": tasks100.task_time.tolist(),
+            "episode_return": tasks100.episode_return.tolist(),
+        },
+        "eval1000": per_seed_1000,
+        "policy": {
+            "file": os.path.relpath(path, out_dir),
+            "file_bytes": os.path.getsize(path),
+            "param_bytes": pol.param_bytes,
+            "decision_flops": pol.decision_flops,
+            "decision_us": _decision_us(pol, 200 if tiny else 2000),
+        },
+        "traces": traces(pol, EXAMPLE_TASKS, TASKS_100_SEED),
+    }
+
+
+def _env_throughput(args: list[str], out: str | None) -> dict:
+    """``benchmarks.env_throughput`` in a process of its own; its result (also written to ``out``).
+
+    In this process JAX has started with one CPU device (training uses one), so an in-process
+    run would split no envs over the cores and report less than the benchmark run alone
+    (2026-12-14: 3.1 vs 7.5 M steps/s at 4 096 envs). A fresh process gets one device per core.
+    """
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the repository
+    with tempfile.TemporaryDirectory() as tmp:
+        path = out or os.path.join(tmp, "env_throughput.json")
+        subprocess.run([sys.executable, "-m", "benchmarks.env_throughput", *args, "--out", os.path.abspath(path)],
+                       check=True, cwd=root)
+        with open(path) as f:
+            return json.load(f)
+
+
+def run_throughput(tiny: bool) -> dict:
+    """The env and training throughput benchmarks (written to their own files too)."""
+    results = {}
+    if tiny:
+        results["env"] = _env_throughput(["--sizes", "4", "32", "--steps", "5", "--min-seconds", "0.05"], None)
+        results["train"] = train_throughput.main(["--tiny", "--num-envs", "8", "--algos", "sac", "eppo",
+                                                  "--presets", "default", "--out", os.devnull])
+    else:
+        results["env"] = _env_throughput(["--sizes", "1", "256", "1024", "4096", "16384", "65536"],
+                                         os.path.join("results", "env_throughput.json"))
+        results["train"] = train_throughput.main(["--out", os.path.join("results", "train_throughput.json")])
+    return results
+
+
+def _load_partial(path: str, settings: dict) -> dict | None:
+    """The stages a killed report run finished, if its settings match this run's."""
+    if not os.path.exists(path):
+        return None
+    with open(path) as f:
+        data = json.load(f)
+    same = ("seeds", "budget_minutes", "peer_budget_minutes", "tiny", "tasks100_seed", "tasks1000_seed")
+    changed = [f"{k}: {data['settings'].get(k)!r} -> {settings[k]!r}" for k in same
+               if data["settings"].get(k) != settings[k]]
+    if changed:
+        raise SystemExit(f"error: cannot resume {path}: settings changed ({'; '.join(changed)}); "
+                         "use the same flags or another --out")
+    return data
+
+
+def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
+    """Run everything and return the report's JSON (with ``args.resume``, skip finished stages)."""
+    started = time.perf_counter()
+    seeds = list(range(args.seeds))
+    budget_s = args.budget_minutes * 60
+    settings = {"seeds": seeds, "budget_minutes": args.budget_minutes, "peer_budget_minutes": args.peer_budget_minutes,
+                "tiny": args.tiny, "tasks100_seed": TASKS_100_SEED, "tasks1000_seed": TASKS_1000_SEED,
+                "joules_per_flop": JOULES_PER_FLOP, "argv": sys.argv[1:]}
+    partial = os.path.join(args.out, "partial.json")
+    earlier = _load_partial(partial, settings) if getattr(args, "resume", False) else None
+    data: dict = {
+        "settings": settings,
+        "machine": machine_info(),
+        "paper": PAPER,
+        "algorithms": {},
+    }
+    elapsed_before = 0.0
+    if earlier is not None:
+        data["algorithms"] = earlier["algorithms"]
+        if "peers" in earlier:
+            data["peers"] = earlier["peers"]
+        elapsed_before = earlier.get("elapsed_s", 0.0)
+        data["settings"]["resumed_after"] = earlier["done"]
+        say(f"resuming {partial}: done up to {earlier['done']} ({elapsed_before:.0f} s spent before)")
+
+    def keep(stage: str) -> None:
+        # What is done so far survives a crash or kill of a later stage (--resume goes on).
+        elapsed = elapsed_before + time.perf_counter() - started
+        tmp = partial + ".tmp"
+        with open(tmp, "w") as f:
+            json.dump({**data, "done": stage, "elapsed_s": elapsed}, f)
+        os.replace(tmp, partial)  # atomic: a kill during the write keeps the previous file
+
+    for algo in ALGOS:
+        if algo in data["algorithms"]:
+            continue
+        say(f"== training {LABELS[algo]} ({len(seeds)} seed(s) vmapped)")
+        data["algorithms"][algo] = run_algorithm(algo, seeds, budget_s, args.out, args.tiny, say)
+        keep(algo)
+    if "peers" not in data:
+        say("== Brax's trainers on the same env")
+        data["peers"] = peers.brax_trainers(
+            args.peer_budget_minutes * 60, progress=say,
+            num_timesteps=4096 if args.tiny else None, tiny=args.tiny,
+        )
+        keep("peers")
+    say("== single-env Python loop")
+    data["python_loop"] = peers.python_loop(seconds=0.5 if args.tiny else 10.0, small=args.tiny)
+    say("== throughput benchmarks")
+    data["throughput"] = run_throughput(args.tiny)
+    data["total_wall_s"] = elapsed_before + time.perf_counter() - started
+    os.remove(partial)
+    return data
