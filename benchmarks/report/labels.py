@@ -1,4 +1,4 @@
-"""What every part of the report names alike: the algorithms in order, their labels, the success levels timed."""
+"""Names every part of the report shares: the algorithms in order, their labels, the success levels timed, the peer pairs."""
 
 from __future__ import annotations
 
