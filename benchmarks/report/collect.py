@@ -14,16 +14,16 @@ from collections.abc import Callable
 import jax
 import numpy as np
 
-# The library pieces the report uses, together (their homes may move; re-point these lines).
+# The library pieces the report uses.
 from benchmarks import peers, train_throughput
 from benchmarks.results_io import machine_info
 from benchmarks.seeds import evaluate_seeds, train_seeds
 from seac_jax import policy as policy_module
+from seac_jax.algos import make_env, spec
 from seac_jax.configs import preset
 from seac_jax.evaluate import traces
 from seac_jax.learning_curve import first_reaching
 from seac_jax.rollout import summarize
-from seac_jax.train import make_algorithm
 
 from benchmarks.report.labels import ALGOS, LABELS, SUCCESS_LEVELS
 
@@ -46,7 +46,7 @@ PAPER = {
 def tiny_overrides(algo: str) -> dict:
     """Settings for a smoke run of a few thousand steps (the end-to-end test)."""
     common = dict(num_envs=16, actor_widths=(16,), critic_widths=(16,), eval_episodes=16, substeps=4)
-    if algo in ("seac", "sac"):
+    if spec(algo).family == "sac":
         return common | dict(total_steps=2048, batch_size=32, buffer_size=1024, warmup_steps=64,
                              updates_per_step=2, eval_every=512)
     return common | dict(total_steps=4096, unroll_length=8, minibatches=2, eval_every=1024)
@@ -71,7 +71,7 @@ def run_algorithm(algo: str, seeds: list[int], budget_s: float, out_dir: str, ti
     per_seed_1000 = [summarize(jax.tree.map(lambda x, i=i: x[i], tasks1000)) for i in range(len(seeds))]
     path = os.path.join(out_dir, "policies", f"{algo}.npz")
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    policy_module.export(runs.state(0), path, make_algorithm(config).env.params)
+    policy_module.export(runs.state(0), path, make_env(config).params)
     pol = policy_module.load(path)
     return {
         "config": config.to_json(),

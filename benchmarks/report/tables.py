@@ -7,7 +7,9 @@ import math
 import numpy as np
 
 from benchmarks.report.labels import LABELS, PEER_ALGOS, SUCCESS_LEVELS
+from seac_jax.configs import config_from_json
 from seac_jax.learning_curve import first_reaching
+from seac_jax.plan import step_plan
 
 
 def _fmt(value, digits: int = 3, unit: str = "") -> str:
@@ -127,10 +129,8 @@ def peer_table(data: dict) -> str:
         steps, wall = run["env_steps"], run["train_wall_s"]
         seeds = len(run["seeds"])
         cfg = run["config"]
-        if algo in ("seac", "sac"):
-            upd = cfg["updates_per_step"] / cfg["num_envs"]
-        else:
-            upd = cfg["epochs"] * cfg["minibatches"] / (cfg["num_envs"] * cfg["unroll_length"])
+        plan = step_plan(config_from_json(cfg))
+        upd = plan.updates_per_iteration / plan.steps_per_iteration
         return steps * seeds / wall, steps * seeds * upd / wall
 
     rows = []
