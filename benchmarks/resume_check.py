@@ -27,7 +27,8 @@ import jax
 import numpy as np
 
 from benchmarks.results_io import write_result
-from seac_jax import train as train_module
+from seac_jax.resume import load_checkpoint
+from seac_jax.run_dir import CHECKPOINT_DIR
 
 TIMING = ("wall_time", "env_steps_per_s", "updates_per_s", "time_to_95", "time_to_99")
 
@@ -53,8 +54,8 @@ def _dir_bytes(path: str) -> int:
 
 def compare_runs(run_dir: str, reference: str) -> dict:
     """Leaf-by-leaf and line-by-line comparison of two finished run dirs."""
-    _, state, _ = train_module.load_checkpoint(run_dir)
-    _, expected, _ = train_module.load_checkpoint(reference)
+    _, state, _ = load_checkpoint(run_dir)
+    _, expected, _ = load_checkpoint(reference)
     leaves, ref_leaves = jax.tree.leaves(state), jax.tree.leaves(expected)
     same_structure = jax.tree.structure(state) == jax.tree.structure(expected)
     differing = sum(
@@ -115,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
         resume = []
         for i in range(args.kills):
             proc = _train([*common, "--run-dir", killed, *resume])
-            checkpoints = os.path.join(killed, train_module.CHECKPOINT_DIR)
+            checkpoints = os.path.join(killed, CHECKPOINT_DIR)
             seen = _finished_steps(checkpoints)
             # Wait for one checkpoint newer than those already there, then a random time more.
             while proc.poll() is None:
@@ -138,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
         if proc.returncode != 0:
             raise SystemExit(f"resumed run failed:\n{err}")
         comparison = compare_runs(killed, reference)
-        checkpoint_dir = os.path.join(reference, train_module.CHECKPOINT_DIR)
+        checkpoint_dir = os.path.join(reference, CHECKPOINT_DIR)
         steps = _finished_steps(checkpoint_dir)
         comparison.update(
             checkpoint_bytes=_dir_bytes(os.path.join(checkpoint_dir, str(steps[-1]))),

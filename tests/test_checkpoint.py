@@ -15,7 +15,10 @@ import jax
 import numpy as np
 import pytest
 
+from seac_jax import loop
 from seac_jax import train as train_module
+from seac_jax.resume import load_checkpoint
+from seac_jax.run_dir import CHECKPOINT_DIR
 from seac_jax.checkpoint import CorruptCheckpointError, IncompatibleCheckpointError, RunCheckpointer
 from seac_jax.configs import preset
 from seac_jax.algos.ppo import make_ppo
@@ -203,8 +206,8 @@ def _wait_for_checkpoints(proc, run_dir, count, timeout=180):
 
 
 def _assert_same_as(run_dir, reference):
-    _, state, _ = train_module.load_checkpoint(run_dir, report=pytest.fail)
-    _, expected, _ = train_module.load_checkpoint(reference, report=pytest.fail)
+    _, state, _ = load_checkpoint(run_dir, report=pytest.fail)
+    _, expected, _ = load_checkpoint(reference, report=pytest.fail)
     assert_trees_identical(expected, state)
     assert read_lines(run_dir) == read_lines(reference)
     final = json.load(open(os.path.join(run_dir, "final_eval.json")))
@@ -270,7 +273,7 @@ def test_resume_with_another_algorithm_is_refused(uninterrupted, tmp_path, capsy
     assert exc.value.code == 2
     assert "--algo sac but the run being resumed is seac" in capsys.readouterr().err
     with pytest.raises(IncompatibleCheckpointError, match="holds a seac run"):
-        train_module.train(preset("default", "sac", num_envs=8), run_dir=run_dir, resume=True)
+        loop.train(preset("default", "sac", num_envs=8), run_dir=run_dir, resume=True)
 
 
 def test_a_run_dir_holding_a_run_is_not_overwritten(uninterrupted, tmp_path, capsys, monkeypatch):
@@ -287,7 +290,7 @@ def test_a_run_dir_holding_a_run_is_not_overwritten(uninterrupted, tmp_path, cap
         train_module.main([*LONG, "--run-dir", run_dir, "--resume", "--overwrite"])
     monkeypatch.undo()  # the real train() now: the Python API refuses too
     with pytest.raises(FileExistsError, match="already holds a run"):
-        train_module.train(preset("default", "seac", num_envs=8), run_dir=run_dir)
+        loop.train(preset("default", "seac", num_envs=8), run_dir=run_dir)
     assert _snapshot(run_dir) == before
 
 
@@ -298,7 +301,7 @@ def test_overwrite_replaces_the_run(uninterrupted, tmp_path, monkeypatch):
     monkeypatch.setattr(train_module, "FINAL_EVAL_EPISODES", 16)
     assert train_module.main([*LONG, "--run-dir", run_dir, "--overwrite", "--seed", "4"]) == 0
     assert json.load(open(os.path.join(run_dir, "config.json")))["seed"] == 4
-    _, state, meta = train_module.load_checkpoint(run_dir, report=pytest.fail)
+    _, state, meta = load_checkpoint(run_dir, report=pytest.fail)
     assert meta["config"]["seed"] == 4 and len(read_lines(run_dir)) == len(read_lines(uninterrupted))
     assert read_lines(run_dir) != read_lines(uninterrupted)
 

@@ -7,6 +7,7 @@ import json
 import jax
 import pytest
 
+from seac_jax import loop
 from seac_jax import train as train_module
 from seac_jax.configs import default_preset
 
@@ -81,7 +82,7 @@ def test_no_recompilation_across_chunks():
             buffer_size=256, warmup_steps=32, updates_per_step=2, eval_every=32, eval_episodes=8, substeps=2,
         )
         before = len(compiles)
-        _, history = train_module.train(cfg)
+        _, history = loop.train(cfg)
         return len(compiles) - before, len(history)
 
     count(96)  # warm the caches of everything outside the chunk loop
