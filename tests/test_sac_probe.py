@@ -11,7 +11,7 @@ import pytest
 from seac_jax.configs import default_preset
 from seac_jax.networks import GaussianPolicy, TwinQ
 from seac_jax.replay import replay_add
-from seac_jax.sac import make_sac
+from seac_jax.algos.sac import make_sac
 from seac_jax.types import Transition
 
 WIDTHS = (16,)

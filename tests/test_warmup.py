@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from seac_jax.configs import default_preset
-from seac_jax.sac import make_sac
+from seac_jax.algos.sac import make_sac
 
 NUM_ENVS = 8
 WARMUP = 1024
