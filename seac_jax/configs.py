@@ -132,7 +132,7 @@ class CommonConfig:
     @property
     def elastic(self) -> bool:
         """Whether the policy chooses the duration (SEAC, elastic PPO)."""
-        from seac_jax.algos import spec
+        from seac_jax.algos.registry import spec
 
         return spec(self.algo).elastic
 
@@ -157,7 +157,7 @@ class CommonConfig:
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field, its value and what is allowed."""
-        from seac_jax.algos import ALGOS, spec
+        from seac_jax.algos.registry import ALGOS, spec
 
         if self.algo not in ALGOS or spec(self.algo).config_class is not type(self):
             allowed = [name for name in ALGOS if spec(name).config_class is type(self)]
@@ -339,7 +339,7 @@ PRESET_NAMES = ("default", "paper")
 
 def preset(name: str, algo: str, **overrides) -> Config:
     """A named preset ('default' or 'paper') for any algorithm, with fields overridden."""
-    from seac_jax.algos import spec
+    from seac_jax.algos.registry import spec
 
     if name not in PRESET_NAMES:
         raise ValueError(f"preset={name!r} is not one of {list(PRESET_NAMES)}")
@@ -361,7 +361,7 @@ def paper_preset(algo: str = "seac", **overrides) -> Config:
 
 def config_from_json(values: dict) -> Config:
     """A config from its JSON form (lists become the tuples they were)."""
-    from seac_jax.algos import spec
+    from seac_jax.algos.registry import spec
 
     cls = spec(values["algo"]).config_class
     names = {f.name for f in dataclasses.fields(cls)}

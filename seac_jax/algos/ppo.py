@@ -16,10 +16,11 @@ import optax
 from brax.envs.base import State
 from flax import struct
 
+from seac_jax.algos.registry import env_and_policy
 from seac_jax.algos.trainer import Trainer, make_trainer
 from seac_jax.algos.updates import commit_if_finite, gradient_step, schedule_scale, transition_discount
 from seac_jax.configs import PPOConfig
-from seac_jax.networks import GaussianPolicy, ValueNet, deterministic_action, pre_tanh_log_prob
+from seac_jax.networks import ValueNet, deterministic_action, pre_tanh_log_prob
 from seac_jax.normalization import RunningStats, normalize, stats_init, stats_update
 from seac_jax.plan import step_plan
 from seac_jax.rollout import env_step_batch, reset_batch
@@ -120,11 +121,8 @@ class PPOMetrics(NamedTuple):
 
 def make_ppo(config: PPOConfig) -> Trainer:
     """Build the PPO functions for a static config (elastic when the action has a duration)."""
-    from seac_jax.algos import make_env
-
-    env = make_env(config)
+    env, actor = env_and_policy(config)
     action_dim = env.action_size
-    actor = GaussianPolicy(config.actor_widths, action_dim)
     critic = ValueNet(config.critic_widths)
     num_envs, unroll = config.num_envs, config.unroll_length
     rollout_size = config.rollout_size

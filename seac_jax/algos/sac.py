@@ -19,10 +19,11 @@ import optax
 from brax.envs.base import State
 from flax import struct
 
+from seac_jax.algos.registry import env_and_policy
 from seac_jax.algos.trainer import Trainer, make_trainer
 from seac_jax.algos.updates import commit_if_finite, gradient_step, schedule_scale, transition_discount
 from seac_jax.configs import SACConfig
-from seac_jax.networks import GaussianPolicy, TwinQ, deterministic_action, sample_action
+from seac_jax.networks import TwinQ, deterministic_action, sample_action
 from seac_jax.plan import step_plan
 from seac_jax.replay import ReplayBuffer, replay_add, replay_init, replay_sample
 from seac_jax.rollout import env_step_batch, reset_batch
@@ -101,11 +102,8 @@ class UpdateMetrics(NamedTuple):
 
 def make_sac(config: SACConfig) -> Trainer:
     """Build the SAC functions for a static config (SEAC when the action includes the duration)."""
-    from seac_jax.algos import make_env
-
-    env = make_env(config)
+    env, actor = env_and_policy(config)
     action_dim = env.action_size
-    actor = GaussianPolicy(config.actor_widths, action_dim)
     critic = TwinQ(config.critic_widths)
     num_envs = config.num_envs
     batch_size = config.batch_size
