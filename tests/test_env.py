@@ -130,19 +130,6 @@ def test_swept_crash_through_obstacle():
     assert abs(float(out.reward) - (P.crash_reward - P.energy_per_step - float(out.metrics["elapsed"]))) < 1e-4
 
 
-def test_a_crashed_body_is_not_sent_through_the_event_solve_again():
-    # After a crash the body rests touching the obstacle, so its "path" is near it; the
-    # later phases must leave it alone (inactive), not flag it for the costly solve.
-    from seac_jax.env import _CRASH, _phase_core, _Piece
-
-    crashed = _Piece(*(jnp.float32(v) for v in (-0.05, 0.0, 2.0, 0.0)), jnp.int32(_CRASH), jnp.float32(0.225))
-    live = crashed._replace(event=jnp.int32(0))
-    args = (jnp.array([100.0, 0.0], jnp.float32), jnp.float32(1.0), jnp.array([0.8, 0.8], jnp.float32), jnp.zeros(2, jnp.float32))
-    assert bool(_phase_core(P, live, *args, with_events=True).needs_events)
-    core = _phase_core(P, crashed, *args, with_events=True)
-    assert not bool(core.active) and not bool(core.needs_events)
-
-
 def test_grazing_miss_is_not_a_crash():
     s = make_state(ENV, (-0.5, 0.06), vel=(2.0, 0.0), obstacle=(0.0, 0.0), goal=(0.8, 0.8))
     out = STEP(s, action_for(0.5, (60.0, 0.0)))

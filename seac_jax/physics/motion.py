@@ -1,7 +1,8 @@
-"""Closed-form motion of a point mass under a constant force and Coulomb friction.
+"""Closed-form motion of one phase: a point mass under a constant force and Coulomb friction.
 
-Everything here is for one body (scalars); ``seac_jax.env`` vmaps it. A control step is
-a short sequence of *phases*, each solved exactly:
+Everything here is for one body (scalars); ``seac_jax.physics.phases`` runs the phases of
+a control step and ``seac_jax.physics.batched`` batches them. A control step is a short
+sequence of *phases*, each solved exactly:
 
 * ``LINE``: from rest, a straight ramp along the force (or no motion at all while the
   force is within static friction), saturating at the speed limit.
@@ -15,10 +16,9 @@ a short sequence of *phases*, each solved exactly:
 * ``SAT``: at the speed limit with the force holding it there: the speed stays at the
   limit and ``u = tan(theta/2)`` decays as ``exp(-a t / v_max)`` (``_sat``).
 
-Events inside a phase (a wall, the phase's end) are roots of these closed forms; the
-velocity component along an axis changes sign at most once per phase and that moment
-has a closed form too, so every wall contact is bracketed and found by safeguarded
-Newton steps. Derivation and checks: ``docs/physics.md``.
+A phase's end (time up, a stop, the onset of the speed limit) is a root of these closed
+forms, found here; wall contacts are found in ``seac_jax.physics.walls``. Derivation and
+checks: ``docs/physics.md``.
 """
 
 from __future__ import annotations
@@ -37,14 +37,11 @@ NO_FORCE = 1e-6
 # dropped sideways part is under 1e-3 |F| (7 mm/s^2 at most), a drift under 3.5 mm
 # even over a whole 1 s step, and far less over the usual short ones.
 ONE_D_SINE = 1e-3
-# Round-off margin (m) before a position counts as beyond a wall.
-WALL_MARGIN = 1e-6
 # Stand-in for sigma = infinity (the body has come to rest).
 SIGMA_REST = 1e7
-# Iterations of the fixed-count root solvers (checked in tests/test_motion.py).
+# Iterations of the fixed-count root solvers (checked in tests/test_physics_motion.py).
 END_ITERS = 4
 SAT_ITERS = 5
-WALL_ITERS = 8
 
 
 class Phase(NamedTuple):
@@ -158,13 +155,10 @@ def make_phase(px, py, vx, vy, fx, fy, friction_accel, mass, vmax) -> Phase:
 def _arc(ph: Phase, sigma):
     """ARC at sigma: (xg, xe, vg, ve, t, s)."""
     a, k, s0, al, be = ph.a, ph.k, ph.s0, ph.alpha, ph.beta
-    e1 = _exp(-(k - a) * sigma)
-    e2 = _exp(-(k + a) * sigma)
+    t, s, e1, e2 = _arc_time_speed(ph, sigma)
     e3 = jnp.sqrt(e1 * e2)
     vg = s0 * (al * e1 - be * e2)
     ve = s0 * ph.sin0 * e3
-    s = s0 * (al * e1 + be * e2)
-    t = s0 * sigma * (al * _one_minus_exp_over((k - a) * sigma, e1) + be * _one_minus_exp_over((k + a) * sigma, e2))
     xg = s0 * s0 * sigma * (
         al * al * _one_minus_exp_over(2.0 * (k - a) * sigma, e1 * e1)
         - be * be * _one_minus_exp_over(2.0 * (k + a) * sigma, e2 * e2)
@@ -262,15 +256,24 @@ class PhaseEnd(NamedTuple):
     """Time the phase lasts (<= the time left)."""
 
 
+def _time_to_stop(ph: Phase, e1=1.0, e2=1.0):
+    """ARC time until the body stops, from the point with decays e1, e2 (default: the start).
+
+    Meaningful only where it stops (``_arc_sigma``'s ``stops``): s integrated to sigma =
+    infinity, each exponential term over its own rate.
+    """
+    a, k, al = ph.a, ph.k, ph.alpha
+    dk_minus = jnp.where(a < k, k - a, 1.0)
+    return ph.s0 * (jnp.where((al > 0.0) & (a < k), al * e1 / dk_minus, 0.0) + ph.beta * e2 / (k + a))
+
+
 def _arc_sigma(ph: Phase, time_left):
-    """ARC parameter sigma at which ``time_left`` has passed (SIGMA_REST once at rest), and whether it stopped."""
+    """ARC parameter sigma at which ``time_left`` has passed (SIGMA_REST once at rest), whether it stopped, and when it stops."""
     a, k, s0, al, be = ph.a, ph.k, ph.s0, ph.alpha, ph.beta
     # ARC. A body that stops: friction beats the force (a < k), or it moves straight
     # against the force (alpha = 0) and stops before turning round.
     stops = (al <= 0.0) | (a < k)
-    dk_minus = jnp.where(a < k, k - a, 1.0)
-    t_stop = s0 * (jnp.where((al > 0.0) & (a < k), al / dk_minus, 0.0) + be / (k + a))
-    t_stop = jnp.where(stops, t_stop, jnp.inf)
+    t_stop = jnp.where(stops, _time_to_stop(ph), jnp.inf)
     stopped = stops & (time_left >= t_stop)
     # Near a stop (t_stop < 2 * time_left), solve log(time to stop) = log(t_stop - T):
     # a log-sum of decaying exponentials, convex, so Newton from sigma = 0 rises
@@ -301,7 +304,7 @@ def _arc_sigma(ph: Phase, time_left):
         sigma, lo, hi = carry
         t, s, e1, e2 = _arc_time_speed(ph, sigma)
         s = jnp.maximum(s, 1e-30)
-        rest = s0 * (jnp.where((al > 0.0) & (a < k), al * e1 / dk_minus, 0.0) + be * e2 / (k + a))
+        rest = _time_to_stop(ph, e1, e2)
         ds = s0 * ((a - k) * al * e1 - (k + a) * be * e2)
         f_stop = jnp.log(jnp.maximum(rest, 1e-30)) - log_target
         f_t = t - time_left
@@ -318,12 +321,12 @@ def _arc_sigma(ph: Phase, time_left):
 
     # A loop, not unrolled: the compiled program stays small (compile time).
     sigma, _, _ = jax.lax.fori_loop(0, END_ITERS, newton, (sigma, lo, hi))
-    return jnp.where(stopped, SIGMA_REST, sigma), stopped
+    return jnp.where(stopped, SIGMA_REST, sigma), stopped, t_stop
 
 
 def param_at_time(ph: Phase, time):
     """Phase parameter q at which ``time`` has passed since the phase began."""
-    sigma, _ = _arc_sigma(ph, time)
+    sigma, _, _ = _arc_sigma(ph, time)
     return jnp.where(ph.kind == ARC, sigma, time)
 
 
@@ -331,8 +334,8 @@ def phase_end(ph: Phase, time_left) -> PhaseEnd:
     """End of the phase: the time left runs out, the body stops, or it reaches the limit."""
     a, k, s0, al, be = ph.a, ph.k, ph.s0, ph.alpha, ph.beta
     is_arc = ph.kind == ARC
-    sigma, stopped = _arc_sigma(ph, time_left)
-    t_stop = s0 * (jnp.where((al > 0.0) & (a < k), al / jnp.where(a < k, k - a, 1.0), 0.0) + be / (k + a))
+    # t_stop is inf where the body does not stop; it is read only where it stopped.
+    sigma, stopped, t_stop = _arc_sigma(ph, time_left)
     t_end, s_end, _, _ = _arc_time_speed(ph, sigma)
     # The speed limit: s(sigma) = vmax on the rising branch. log s is a log-sum of
     # exponentials (convex), so Newton from the right (sigma_end) falls monotonically
@@ -365,124 +368,3 @@ def phase_end(ph: Phase, time_left) -> PhaseEnd:
     arc_time = jnp.where(hits_limit, t_s, jnp.where(stopped, jnp.where(a <= k, time_left, t_stop), jnp.minimum(t_end, time_left)))
     q = jnp.where(is_arc, arc_q, time_left)
     return PhaseEnd(q, jnp.where(is_arc, arc_time, time_left))
-
-
-def axis_turning_point(ph: Phase, gi, ei, q_end):
-    """Parameter in (0, q_end) where the velocity along axis (gi, ei) changes sign, else q_end."""
-    a = jnp.maximum(ph.a, 1e-12)
-    sgn = jnp.where(gi >= 0.0, 1.0, -1.0)
-    abs_g = jnp.maximum(jnp.abs(gi), 1e-12)
-    # ARC: v_axis = 0 where exp(a sigma) = sin0 (1 - sgn e) / (2 alpha |g|).
-    y = ph.sin0 * (1.0 - sgn * ei) / jnp.maximum(2.0 * ph.alpha * abs_g, 1e-30)
-    q_arc = jnp.log(jnp.maximum(y, 1e-30)) / a
-    ok_arc = (ph.sin0 > 0.0) & (y > 1.0) & (ph.a > NO_FORCE / 1e3)
-    # SAT: v_axis = 0 where u = (e + sgn) / g, reached at tau = vmax/a * log(u0 / u).
-    u_star = (ei + sgn) / jnp.where(jnp.abs(gi) > 1e-12, gi, 1e-12)
-    q_sat = ph.vmax / a * jnp.log(jnp.maximum(ph.u0, 1e-30) / jnp.maximum(u_star, 1e-30))
-    ok_sat = (u_star > 0.0) & (u_star < ph.u0)
-    q = jnp.where(ph.kind == ARC, jnp.where(ok_arc, q_arc, q_end), jnp.where(ph.kind == SAT, jnp.where(ok_sat, q_sat, q_end), q_end))
-    return jnp.where((q > 0.0) & (q < q_end), q, q_end)
-
-
-def _axis_accel(ph: Phase, pt: PointOnPhase, n):
-    """Acceleration along the unit axis n = (1, 0) or (0, 1) at a point of the phase."""
-    speed = jnp.sqrt(pt.vx * pt.vx + pt.vy * pt.vy)
-    gi = n[0] * ph.gx + n[1] * ph.gy
-    v_axis = n[0] * pt.vx + n[1] * pt.vy
-    inv_s = 1.0 / jnp.maximum(speed, REST_SPEED)
-    arc = ph.a * gi - ph.k * v_axis * inv_s
-    # At the limit only the force across the velocity acts (it turns the velocity).
-    along = (ph.gx * pt.vx + ph.gy * pt.vy) * inv_s
-    sat = ph.a * (gi - along * v_axis * inv_s)
-    return jnp.where(ph.kind == ARC, arc, jnp.where(ph.kind == SAT, sat, ph.a_line * gi))
-
-
-def _axis(pt: PointOnPhase, n):
-    """(position, velocity) along the unit axis n = (1, 0) or (0, 1)."""
-    return n[0] * pt.px + n[1] * pt.py, n[0] * pt.vx + n[1] * pt.vy
-
-
-# The two axes as unit vectors: the axis code takes them as data.
-_AXES = ((1.0, 0.0), (0.0, 1.0))
-
-
-def _axes():
-    return jnp.asarray(_AXES, jnp.float32)
-
-
-def _leaves_along(ph: Phase, q_end, half, end: PointOnPhase, n):
-    gi, ei = n[0] * ph.gx + n[1] * ph.gy, n[0] * ph.ex + n[1] * ph.ey
-    q_turn = axis_turning_point(ph, gi, ei, q_end)
-    x_turn, _ = _axis(point_on(ph, q_turn), n)
-    x_end, _ = _axis(end, n)
-    return (jnp.abs(x_turn) > half + WALL_MARGIN) | (jnp.abs(x_end) > half + WALL_MARGIN)
-
-
-def leaves_world(ph: Phase, q_end, half, end: PointOnPhase):
-    """Whether the path over (0, q_end] leaves [-half, half]^2 (``end`` is the point at q_end)."""
-    axes = _axes()
-    return _leaves_along(ph, q_end, half, end, axes[0]) | _leaves_along(ph, q_end, half, end, axes[1])
-
-
-def wall_contacts(ph: Phase, q_end, half, end: PointOnPhase):
-    """``wall_contact`` along x and along y: (q (2,), wall (2,))."""
-    axes = _axes()
-    (qx, wx), (qy, wy) = (_wall_contact(ph, q_end, half, axes[i], end) for i in (0, 1))
-    return jnp.stack([qx, qy]), jnp.stack([wx, wy])
-
-
-def wall_contact(ph: Phase, q_end, half, axis: int, end: PointOnPhase):
-    """First parameter in (0, q_end] where the path leaves [-half, half] along axis 0/1, else inf.
-
-    ``end`` is the point at q_end. The axis velocity changes sign at most once per phase
-    (closed form, ``axis_turning_point``), so the first crossing is bracketed on a
-    monotone stretch; a constant-acceleration prediction starts safeguarded Newton steps.
-    Returns (q, wall position).
-    """
-    return _wall_contact(ph, q_end, half, _axes()[axis], end)
-
-
-def _wall_contact(ph: Phase, q_end, half, n, end: PointOnPhase):
-    gi, ei = n[0] * ph.gx + n[1] * ph.gy, n[0] * ph.ex + n[1] * ph.ey
-    p0 = n[0] * ph.px + n[1] * ph.py
-    q_turn = axis_turning_point(ph, gi, ei, q_end)
-    x_turn, _ = _axis(point_on(ph, q_turn), n)
-    x_end, _ = _axis(end, n)
-    # A body resting on or sliding along a wall is not leaving it (round-off margin).
-    out_turn = jnp.abs(x_turn) > half + WALL_MARGIN
-    out_end = jnp.abs(x_end) > half + WALL_MARGIN
-    # The path is monotone along the axis on [0, q_turn] and on [q_turn, q_end].
-    lo = jnp.where(out_turn, 0.0, q_turn)
-    hi = jnp.where(out_turn, q_turn, q_end)
-    x_hi = jnp.where(out_turn, x_turn, x_end)
-    crosses = out_turn | out_end
-    wall = jnp.where(x_hi > 0.0, half, -half)
-    side = jnp.where(wall > 0.0, 1.0, -1.0)
-    # Start from the contact time predicted by the quadratic (constant acceleration)
-    # model at the bracket's inner end, then Newton steps kept inside the shrinking
-    # bracket.
-    start = point_on(ph, lo)
-    x0, v0 = _axis(start, n)
-    acc0 = _axis_accel(ph, start, n)
-    dist = (wall - x0) * side
-    vel = v0 * side
-    acc = acc0 * side
-    disc = vel * vel + 2.0 * acc * dist
-    reach = 2.0 * dist / jnp.maximum(vel + jnp.sqrt(jnp.maximum(disc, 0.0)), 1e-12)
-    tau = jnp.where(disc >= 0.0, reach, -vel / jnp.where(acc != 0.0, acc, -1e-12))
-    q = jnp.clip(lo + tau / jnp.maximum(start.dt_dq, 1e-30), lo, hi)
-    def newton(_, carry):
-        q, lo, hi = carry
-        pt = point_on(ph, q)
-        x, v = _axis(pt, n)
-        g = (x - wall) * side  # > 0 outside
-        hi = jnp.where(g >= 0.0, q, hi)
-        lo = jnp.where(g < 0.0, q, lo)
-        slope = v * pt.dt_dq
-        new = q - (x - wall) / jnp.where(jnp.abs(slope) > 1e-20, slope, 1e-20)
-        inside = (new >= lo) & (new <= hi)
-        return jnp.where(g == 0.0, q, jnp.where(inside, new, 0.5 * (lo + hi))), lo, hi
-
-    q, _, _ = jax.lax.fori_loop(0, WALL_ITERS, newton, (q, lo, hi))
-    # The caller puts the body exactly on the wall at this parameter.
-    return jnp.where(crosses, q, jnp.inf), wall
