@@ -5,7 +5,9 @@ built. Fields made with :func:`traced` are copied by :func:`hyperparams` into a 
 passed into the jitted code as data, so they can be vmapped over for sweeps without
 recompiling; every other field is static (shapes, counts, switches). The fields shared by
 every algorithm live in :class:`CommonConfig`; :class:`SACConfig` (SEAC, SAC) and
-:class:`PPOConfig` (PPO, elastic PPO) add their own. Presets are one table of overrides.
+:class:`PPOConfig` (PPO, elastic PPO) add their own. ``REGISTRY`` says what each algorithm
+name stands for (trainer family, elastic or 5 Hz env, config class); presets are one table
+of overrides.
 """
 
 from __future__ import annotations
@@ -132,8 +134,6 @@ class CommonConfig:
     @property
     def elastic(self) -> bool:
         """Whether the policy chooses the duration (SEAC, elastic PPO)."""
-        from seac_jax.algos.registry import spec
-
         return spec(self.algo).elastic
 
     @property
@@ -157,8 +157,6 @@ class CommonConfig:
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field, its value and what is allowed."""
-        from seac_jax.algos.registry import ALGOS, spec
-
         if self.algo not in ALGOS or spec(self.algo).config_class is not type(self):
             allowed = [name for name in ALGOS if spec(name).config_class is type(self)]
             raise ValueError(f"algo={self.algo!r} is not one of {allowed}")
@@ -300,6 +298,38 @@ class PPOConfig(CommonConfig):
 Config = SACConfig | PPOConfig
 
 
+# --------------------------------------------------------------------------- algorithms
+
+
+class AlgoSpec(NamedTuple):
+    """What an algorithm name stands for."""
+
+    family: str
+    """Trainer family: 'sac' (off-policy) or 'ppo' (on-policy)."""
+    elastic: bool
+    """Whether the policy chooses each step's duration (else a fixed 5 Hz)."""
+    config_class: type
+    """Its config dataclass."""
+    description: str
+    """One line for --help."""
+
+
+REGISTRY: dict[str, AlgoSpec] = {
+    "seac": AlgoSpec("sac", True, SACConfig, "SEAC: SAC on the elastic env (the policy picks each duration)"),
+    "sac": AlgoSpec("sac", False, SACConfig, "SAC on the paper's fixed 5 Hz env"),
+    "ppo": AlgoSpec("ppo", False, PPOConfig, "PPO on the paper's fixed 5 Hz env"),
+    "eppo": AlgoSpec("ppo", True, PPOConfig, "elastic PPO (the policy picks each duration)"),
+}
+ALGOS = tuple(REGISTRY)
+
+
+def spec(algo: str) -> AlgoSpec:
+    """The registry entry of an algorithm name; ValueError naming the allowed ones."""
+    if algo not in REGISTRY:
+        raise ValueError(f"algo={algo!r} is not one of {list(ALGOS)}")
+    return REGISTRY[algo]
+
+
 def traced_fields(cls) -> tuple[dataclasses.Field, ...]:
     """The traced fields of a config class, in declaration order."""
     return tuple(f for f in dataclasses.fields(cls) if f.metadata.get("traced"))
@@ -339,8 +369,6 @@ PRESET_NAMES = ("default", "paper")
 
 def preset(name: str, algo: str, **overrides) -> Config:
     """A named preset ('default' or 'paper') for any algorithm, with fields overridden."""
-    from seac_jax.algos.registry import spec
-
     if name not in PRESET_NAMES:
         raise ValueError(f"preset={name!r} is not one of {list(PRESET_NAMES)}")
     algo_spec = spec(algo)
@@ -361,8 +389,6 @@ def paper_preset(algo: str = "seac", **overrides) -> Config:
 
 def config_from_json(values: dict) -> Config:
     """A config from its JSON form (lists become the tuples they were)."""
-    from seac_jax.algos.registry import spec
-
     cls = spec(values["algo"]).config_class
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(values) - names)

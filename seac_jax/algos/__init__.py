@@ -1,5 +1,5 @@
-"""The algorithms: the registry (``spec``, ``make_env``) and the builders every entry point
-uses (``make_algorithm``, ``make_train``)."""
+"""The algorithms: each trainer family's builder, and what every entry point builds with
+(``make_env``, ``make_algorithm``, ``make_train``; the name registry is ``configs.REGISTRY``)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,8 @@ from collections.abc import Callable
 import jax
 
 from seac_jax.algos import ppo, sac
-from seac_jax.algos.registry import ALGOS, REGISTRY, AlgoSpec, make_env, spec
-from seac_jax.algos.trainer import Trainer
-from seac_jax.configs import Config
+from seac_jax.algos.trainer import Trainer, make_env
+from seac_jax.configs import ALGOS, REGISTRY, AlgoSpec, Config, spec
 from seac_jax.plan import step_plan
 
 __all__ = ["ALGOS", "REGISTRY", "AlgoSpec", "Trainer", "make_algorithm", "make_env", "make_train", "spec"]

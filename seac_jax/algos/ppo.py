@@ -16,8 +16,7 @@ import optax
 from brax.envs.base import State
 from flax import struct
 
-from seac_jax.algos.registry import env_and_policy
-from seac_jax.algos.trainer import Trainer, make_trainer
+from seac_jax.algos.trainer import Trainer, env_and_policy, make_trainer
 from seac_jax.algos.updates import commit_if_finite, gradient_step, schedule_scale, transition_discount
 from seac_jax.configs import PPOConfig
 from seac_jax.networks import ValueNet, deterministic_action, pre_tanh_log_prob

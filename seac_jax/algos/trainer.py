@@ -1,5 +1,5 @@
-"""The shape every algorithm has: a ``Trainer`` of pure functions, run for a traced number
-of iterations, evaluated on fresh tasks, and trained end to end by ``make_train``."""
+"""The shape every algorithm has: the env and policy network it starts from, a ``Trainer``
+of pure functions, run for a traced number of iterations and evaluated on fresh tasks."""
 
 from __future__ import annotations
 
@@ -9,7 +9,9 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from seac_jax.env import PointMassEnv
+from seac_jax.configs import FIXED_RATE_DURATION, Config, spec
+from seac_jax.env import EnvParams, PointMassEnv
+from seac_jax.networks import GaussianPolicy
 from seac_jax.rollout import EvalMetrics, run_episodes
 
 State = Any
@@ -65,3 +67,17 @@ def make_trainer(env: PointMassEnv, init, warmup, iteration, policy, eval_episod
         return run_episodes(env, lambda obs: policy(state, obs), key, eval_episodes)
 
     return Trainer(env, init, warmup, iteration, train_iterations, evaluate, policy, update)
+
+
+def make_env(config: Config) -> PointMassEnv:
+    """The env an algorithm trains on: elastic for seac/eppo, 5 Hz for sac/ppo."""
+    params = EnvParams(substeps=config.substeps)
+    return PointMassEnv(params, fixed_duration=None if spec(config.algo).elastic else FIXED_RATE_DURATION)
+
+
+
+
+def env_and_policy(config: Config) -> tuple[PointMassEnv, GaussianPolicy]:
+    """The env of a config and the policy network acting in it."""
+    env = make_env(config)
+    return env, GaussianPolicy(config.actor_widths, env.action_size)

@@ -8,8 +8,8 @@
 * ``batched``: the same loop for a batch, gathering the rows that need costly work.
 * ``step``: ``StepOutcome`` and the ``simulate_*`` entry points the env uses.
 
-Every function takes the env's constants (``seac_jax.env.EnvParams``) as an argument;
-this package imports ``seac_jax.env`` only for typing, so there is no import circle.
+Every function takes the env's constants (``seac_jax.env_params.EnvParams``) as an
+argument, so they can be traced and vmapped by the caller; nothing here imports the task.
 """
 
 from seac_jax.physics.batched import integrate_batch

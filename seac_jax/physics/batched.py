@@ -7,15 +7,12 @@ need. ``integrate_batch`` gathers the rows that need them instead (``over_flagge
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import jax
 import jax.numpy as jnp
 
+from seac_jax.env_params import EnvParams
 from seac_jax.physics.phases import Piece, integrate, phase_core, phase_finish, start_piece, still_running
 
-if TYPE_CHECKING:  # typing only: seac_jax.env imports this package
-    from seac_jax.env import EnvParams
 
 # integrate_batch gathers 1/_CHUNK_DIVISOR of the batch at a time for the rare work
 # (measured on the benchmark's policy: 5% of bodies need the event solve, 15% a

@@ -8,16 +8,15 @@ at ``CHORDS`` points and intersects each chord with the disc. One body (scalars)
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
+from seac_jax.env_params import EnvParams
 from seac_jax.physics import motion
 from seac_jax.physics.motion import Phase, PointOnPhase
 
-if TYPE_CHECKING:  # typing only: seac_jax.env imports this package
-    from seac_jax.env import EnvParams
 
 # Event codes inside one control step.
 NO_EVENT = 0

@@ -9,16 +9,15 @@ obstacle or goal (``seac_jax.physics.discs``), whichever comes first.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
+from seac_jax.env_params import EnvParams
 from seac_jax.physics import discs, motion, walls
 from seac_jax.physics.discs import NO_EVENT
 
-if TYPE_CHECKING:  # typing only: seac_jax.env imports this package
-    from seac_jax.env import EnvParams
 
 # A phase with less time left than this (s) does nothing: root-solver round-off.
 MIN_PHASE_TIME = 1e-6

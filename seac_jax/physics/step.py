@@ -6,17 +6,16 @@ trace and vmap them; ``seac_jax.env`` re-exports these names.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
+from seac_jax.env_params import EnvParams
 from seac_jax.physics.batched import integrate_batch
 from seac_jax.physics.discs import CRASH, GOAL, NO_EVENT
 from seac_jax.physics.phases import Piece, integrate
 
-if TYPE_CHECKING:  # typing only: seac_jax.env imports this package
-    from seac_jax.env import EnvParams
 
 
 class StepOutcome(NamedTuple):
