@@ -57,8 +57,13 @@ def load_checkpoint(run_dir: str, config: Config | None = None, report: Callable
         config = load_run_config(run_dir)
     checkpointer = RunCheckpointer(os.path.join(run_dir, CHECKPOINT_DIR))
     try:
-        probe = checkpointer.steps()
-        seeds = checkpointer.read_meta(probe[-1]).get("seeds", config.seed) if probe else config.seed
+        seeds = config.seed
+        for step in reversed(checkpointer.steps()):  # a corrupt step's metadata may not read
+            try:
+                seeds = checkpointer.read_meta(step).get("seeds", config.seed)
+                break
+            except Exception:
+                continue
         restored = checkpointer.restore_latest(state_shape(make_algorithm(config), config, seeds), report=report)
     finally:
         checkpointer.close()
