@@ -90,3 +90,15 @@ def test_no_recompilation_across_chunks():
     many, n_many = count(288)
     assert n_many > n_few
     assert many == few, (few, many)
+
+
+@pytest.mark.parametrize("algo,field,doc", [
+    ("seac", "--updates-per-step", "Gradient updates per vectorised env step"),
+    ("eppo", "--gae-lambda", "GAE lambda"),
+])
+def test_help_is_generated_from_the_config_fields(algo, field, doc, capsys):
+    with pytest.raises(SystemExit) as exc:
+        train_module.main(["--algo", algo, "--help"])
+    assert exc.value.code == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert field in out and doc in out and "--run-dir" in out and "--resume" in out
