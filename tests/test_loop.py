@@ -36,7 +36,7 @@ def test_seeds_sinks_and_budget():
     # A zero budget stops at the first evaluation.
     states, history = train(config, seeds=[3, 4], budget_s=0.0, sinks=[recorder], checkpoint_every=None)
     first = plan.warmup_steps + plan.chunk_iterations * plan.steps_per_iteration
-    assert [line["env_steps"] for line in history] == [first] < [plan.env_steps]
+    assert [line["env_steps"] for line in history] == [first] and first < plan.env_steps
     assert recorder.calls == [("open", 0), ("write", first), ("close", None)]
     line = history[0]
     assert len(line["eval"]["success_rate"]) == 2 and len(line["critic_loss"]) == 2
