@@ -35,14 +35,14 @@ def test_first_minibatch_has_ratio_one():
     config = tiny(minibatches=1)
     ppo = make_ppo(config)
     hp = config.hyperparams()
-    chunk = jax.jit(ppo.train_iterations, static_argnums=2)
+    chunk = jax.jit(ppo.train_iterations)
     state = jax.jit(ppo.init)(jax.random.key(0), hp)
     # Two calls: the second runs with observation statistics updated by the first, so a
     # rollout and a loss that normalised with different statistics would show here.
     for _ in range(2):
         state, metrics = chunk(state, hp, 1)
         kl, clipped, pg = (np.asarray(x) for x in (metrics.approx_kl, metrics.clip_fraction, metrics.policy_loss))
-        assert kl.shape == (1,)
+        assert kl.shape == ()  # the chunk's mean over its one iteration
         np.testing.assert_allclose(kl, 0.0, atol=1e-6)
         np.testing.assert_array_equal(clipped, 0.0)
         # Ratio 1: the surrogate is -mean of the normalised advantages, which is 0.
@@ -58,5 +58,5 @@ def test_later_minibatches_see_a_moved_policy():
     ppo = make_ppo(config)
     hp = config.hyperparams()
     state = jax.jit(ppo.init)(jax.random.key(0), hp)
-    _, metrics = jax.jit(ppo.train_iterations, static_argnums=2)(state, hp, 1)
-    assert float(metrics.approx_kl[0]) > 1e-5
+    _, metrics = jax.jit(ppo.train_iterations)(state, hp, 1)
+    assert float(metrics.approx_kl) > 1e-5

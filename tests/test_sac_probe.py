@@ -96,7 +96,7 @@ def test_one_update_moves_actor_toward_higher_q_and_alpha_toward_target(algo):
         entropy = float(metrics.entropy)
         assert -8.0 * d < entropy < -3.0 * d, entropy
         for target, direction in ((0.0, 1.0), (-20.0 * d, -1.0)):
-            hp_t = hp.replace(target_entropy=jnp.asarray(target, jnp.float32))
+            hp_t = hp._replace(target_entropy=jnp.asarray(target, jnp.float32))
             new_t, _ = update(state, hp_t)
             change = float(new_t.log_alpha - state.log_alpha)
             # Entropy below the target: alpha grows; above: alpha shrinks (by ~alpha_lr).
