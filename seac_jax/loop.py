@@ -24,7 +24,7 @@ from seac_jax.algos import make_algorithm
 from seac_jax.checkpoint import RunCheckpointer
 from seac_jax.configs import Config
 from seac_jax.plan import step_plan
-from seac_jax.programs import make_programs, run_keys
+from seac_jax.programs import programs_for, run_keys
 from seac_jax.resume import restore_compatible
 from seac_jax.rollout import summarize
 from seac_jax.run_dir import CHECKPOINT_DIR, clear_run, holds_run, write_run_config
@@ -140,7 +140,7 @@ def train(
     vmapped = seeds is not None
     layout = list(seeds) if vmapped else config.seed
     trainer = make_algorithm(config)
-    programs = make_programs(trainer, vmapped)
+    programs = programs_for(config, vmapped)
     plan = step_plan(config)
     hp = config.hyperparams()
 
@@ -247,7 +247,9 @@ def final_evaluation(config: Config, state, episodes: int = FINAL_EVAL_EPISODES,
     The key depends on the seed only, so runs of different algorithms with one seed are
     evaluated on the same tasks (with ``vmapped``, every seed's policy meets config.seed's tasks).
     """
-    trainer = make_algorithm(dataclasses.replace(config, eval_episodes=episodes))
+    evaluate = programs_for(dataclasses.replace(config, eval_episodes=episodes), vmapped).evaluate
     key = jax.random.key(config.seed + FINAL_EVAL_SEED_OFFSET)
-    evaluate = jax.vmap(trainer.evaluate, in_axes=(0, None)) if vmapped else trainer.evaluate
-    return _evaluation(jax.jit(evaluate)(state, key), vmapped)
+    if vmapped:  # every seed's policy meets the same tasks
+        seeds = np.asarray(state.env_steps).shape[0]
+        key = jax.random.wrap_key_data(np.tile(np.asarray(jax.random.key_data(key)), (seeds, 1)))
+    return _evaluation(evaluate(state, key), vmapped)

@@ -2,17 +2,23 @@
 
 Seed ``s`` of a several-seed run is the same computation as a run of seed ``s`` alone: its
 train key and its evaluation keys are split from ``jax.random.key(s)`` the same way.
+``programs_for`` builds a config's programs once per process: the seed and the traced
+hyperparameters are data, so another seed or another learning rate compiles nothing new.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import jax
 import numpy as np
 
+from seac_jax.algos import make_algorithm
 from seac_jax.algos.trainer import Trainer
+from seac_jax.configs import Config
 
 
 class Programs(NamedTuple):
@@ -52,6 +58,16 @@ def make_programs(trainer: Trainer, vmapped: bool) -> Programs:
         evaluate=jax.jit(over(trainer.evaluate)),
         split=jax.jit(over(_split_pair)),
     )
+
+
+@functools.lru_cache(maxsize=32)
+def _cached_programs(config: Config, vmapped: bool) -> Programs:
+    return make_programs(make_algorithm(config), vmapped)
+
+
+def programs_for(config: Config, vmapped: bool = False) -> Programs:
+    """The programs of a config, built once per process (every seed shares them)."""
+    return _cached_programs(dataclasses.replace(config, seed=0), vmapped)
 
 
 def state_shape(trainer: Trainer, config, seeds: int | Sequence[int]):

@@ -5,7 +5,12 @@ from __future__ import annotations
 import json
 import math
 
+import pytest
+
 from benchmarks import env_throughput, train_throughput
+
+# Each test trains or benchmarks for ~40 s; CI runs them in the slow pass.
+pytestmark = pytest.mark.slow
 
 
 def test_env_throughput_writes_rows(tmp_path):

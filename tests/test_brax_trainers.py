@@ -10,6 +10,9 @@ import pytest
 
 from seac_jax.env import EnvParams, PointMassEnv
 
+# Each test trains or benchmarks for ~40 s; CI runs them in the slow pass.
+pytestmark = pytest.mark.slow
+
 
 @pytest.mark.parametrize("fixed_duration", [None, 0.2])
 def test_brax_ppo_trains_on_point_mass(fixed_duration):

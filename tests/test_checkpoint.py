@@ -219,6 +219,7 @@ def _resume(run_dir, monkeypatch):
     return train_module.main(["--run-dir", run_dir, "--resume", "--no-progress"])
 
 
+@pytest.mark.slow  # ~65 s; CI runs it in the slow pass
 def test_kill_9_mid_training_then_resume_is_bit_identical(uninterrupted, tmp_path, monkeypatch):
     run_dir = str(tmp_path / "run")
     proc = _start(run_dir)

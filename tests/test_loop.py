@@ -1,14 +1,18 @@
-"""The training loop: sinks see every line, a time budget stops at an evaluation, and seeds
-vmapped in one program train as each seed alone."""
+"""The training loop: sinks see every line, a time budget stops at an evaluation, programs
+are built once per config, and seeds vmapped in one program train as each seed alone."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import numpy as np
+import pytest
 
-from seac_jax.configs import default_preset
 from seac_jax.loop import train
 from seac_jax.plan import step_plan
+from seac_jax.programs import programs_for
+from tests.tiny import tiny_config
 
 
 class Recorder:
@@ -27,21 +31,28 @@ class Recorder:
         self.calls.append(("close", None))
 
 
-def test_seeds_sinks_and_budget():
-    config = default_preset("sac", num_envs=8, total_steps=8 * 12, actor_widths=(16,), critic_widths=(16,),
-                            batch_size=16, buffer_size=256, warmup_steps=32, updates_per_step=2, eval_every=32,
-                            eval_episodes=8, substeps=2, seed=3)
+def test_sinks_see_every_line_and_a_budget_stops_at_an_evaluation():
+    config = tiny_config("seac")
     plan = step_plan(config)
     recorder = Recorder()
-    # A zero budget stops at the first evaluation.
-    states, history = train(config, seeds=[3, 4], budget_s=0.0, sinks=[recorder], checkpoint_every=None)
-    first = plan.warmup_steps + plan.chunk_iterations * plan.steps_per_iteration
-    assert [line["env_steps"] for line in history] == [first] and first < plan.env_steps
-    assert recorder.calls == [("open", 0), ("write", first), ("close", None)]
-    line = history[0]
+    _, history = train(config, sinks=[recorder], checkpoint_every=None)
+    steps = [line["env_steps"] for line in history]
+    assert steps[-1] == plan.env_steps and len(steps) == plan.chunks
+    assert recorder.calls == [("open", 0)] + [("write", s) for s in steps] + [("close", None)]
+    # A zero budget stops at the first evaluation; another seed reuses the same programs.
+    assert programs_for(config) is programs_for(dataclasses.replace(config, seed=9))
+    _, short = train(dataclasses.replace(config, seed=9), budget_s=0.0, checkpoint_every=None)
+    assert [line["env_steps"] for line in short] == steps[:1]
+
+
+@pytest.mark.slow  # ~100 s: compiles the vmapped programs
+def test_seeds_vmapped_in_one_program_train_as_each_seed_alone():
+    config = tiny_config("sac", seed=3)
+    states, history = train(config, seeds=[3, 4], checkpoint_every=None)
+    line = history[-1]
     assert len(line["eval"]["success_rate"]) == 2 and len(line["critic_loss"]) == 2
-    single, alone = train(config, budget_s=0.0, checkpoint_every=None)
-    assert alone[0]["eval"]["episodes"] == line["eval"]["episodes"][0] == 8
+    single, alone = train(config, checkpoint_every=None)
+    assert [x["env_steps"] for x in alone] == [x["env_steps"] for x in history]
     for a, b in zip(jax.tree.leaves(single.actor_params), jax.tree.leaves(states.actor_params), strict=True):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b)[0], rtol=1e-4, atol=1e-5)
     other = jax.tree.leaves(states.actor_params)[0]

@@ -14,6 +14,7 @@ from seac_jax.configs import default_preset
 from seac_jax.loop import train
 from seac_jax.plan import step_plan
 from seac_jax.programs import run_keys
+from tests.tiny import tiny_config
 
 
 def test_default_plans():
@@ -53,26 +54,14 @@ def test_a_run_collects_what_was_asked_within_one_iteration(algo, num_envs, tota
     assert all(0 < n <= plan.chunk_iterations for n in lengths)
 
 
-def _tiny(algo: str):
-    if algo in ("seac", "sac"):
-        # 4 warm-up steps, then 10 iterations in chunks of 4, 4 and 2.
-        return default_preset(algo, num_envs=8, total_steps=8 * 14, actor_widths=(16,), critic_widths=(16,),
-                              batch_size=16, buffer_size=256, warmup_steps=32, updates_per_step=2, eval_every=32,
-                              eval_episodes=8, substeps=2, lr_final_fraction=0.3, seed=5)
-    # 5 iterations in chunks of 2, 2 and 1.
-    return default_preset(algo, num_envs=8, unroll_length=4, epochs=2, minibatches=2, total_steps=8 * 4 * 5,
-                          actor_widths=(16,), critic_widths=(16,), eval_every=8 * 4 * 2, eval_episodes=8,
-                          substeps=2, lr_final_fraction=0.3, seed=5)
-
-
 def _learning_rate(state) -> float:
     opt = state.critic_opt if hasattr(state, "critic_opt") else state.opt_state[1]
     return float(opt.hyperparams["learning_rate"])
 
 
-@pytest.mark.parametrize("algo", ["seac", "ppo"])
+@pytest.mark.parametrize("algo", ["seac", pytest.param("ppo", marks=pytest.mark.slow)])  # ppo: ~40 s
 def test_train_and_make_train_apply_the_same_updates_and_end_the_schedule(algo):
-    config = _tiny(algo)
+    config = tiny_config(algo)
     plan = step_plan(config)
     assert plan.iterations % plan.chunk_iterations  # the last chunk is a short one
     looped, history = train(config, checkpoint_every=None)

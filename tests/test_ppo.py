@@ -137,6 +137,7 @@ def test_minibatches_must_divide_rollout():
         tiny(minibatches=3).validate()
 
 
+@pytest.mark.slow  # ~40 s; CI runs it in the slow pass
 def test_vmap_over_seeds_matches_single_runs():
     from seac_jax.algos import make_train
 

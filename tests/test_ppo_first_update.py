@@ -51,6 +51,7 @@ def test_first_minibatch_has_ratio_one():
     assert int(state.updates) == 2
 
 
+@pytest.mark.slow  # ~15 s; CI runs it in the slow pass
 def test_later_minibatches_see_a_moved_policy():
     # The same metrics are not stuck at 0: with two minibatches the second one is taken
     # after an update, so the iteration's mean KL is positive.
