@@ -18,7 +18,6 @@ import pytest
 from seac_jax import loop
 from seac_jax import train as train_module
 from seac_jax.resume import load_checkpoint
-from seac_jax.run_dir import CHECKPOINT_DIR
 from seac_jax.checkpoint import CorruptCheckpointError, IncompatibleCheckpointError, RunCheckpointer
 from seac_jax.configs import preset
 from seac_jax.algos.ppo import make_ppo
@@ -31,6 +30,8 @@ LONG = [
     "--updates-per-step", "2", "--eval-every", "32", "--eval-episodes", "8", "--substeps", "2",
     "--checkpoint-every", "32", "--keep", "2", "--no-progress",
 ]
+# A finished run for the tests that only need one (resume refusals, a run dir's guard).
+SHORT = [*LONG[:4], "--total-steps", "160", *LONG[6:]]
 TIMING = ("wall_time", "env_steps_per_s", "updates_per_s", "time_to_95", "time_to_99")
 
 
@@ -187,6 +188,19 @@ def uninterrupted(tmp_path_factory):
     return run_dir
 
 
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A short run, finished, with its checkpoints."""
+    run_dir = str(tmp_path_factory.mktemp("finished") / "run")
+    old = train_module.FINAL_EVAL_EPISODES
+    train_module.FINAL_EVAL_EPISODES = 16
+    try:
+        assert train_module.main([*SHORT, "--run-dir", run_dir]) == 0
+    finally:
+        train_module.FINAL_EVAL_EPISODES = old
+    return run_dir
+
+
 def _start(run_dir):
     return subprocess.Popen(
         [sys.executable, "-m", "seac_jax.train", *LONG, "--run-dir", run_dir],
@@ -256,9 +270,9 @@ def test_ctrl_c_saves_says_how_to_resume_and_resumes_identically(uninterrupted, 
         (["--buffer-size", "512"], "buffer_size: 256 -> 512"),
     ],
 )
-def test_shape_changing_resume_is_refused_with_exit_2(uninterrupted, flags, needle, tmp_path, capsys):
+def test_shape_changing_resume_is_refused_with_exit_2(finished, flags, needle, tmp_path, capsys):
     run_dir = str(tmp_path / "run")
-    _copy_run(uninterrupted, run_dir)
+    _copy_run(finished, run_dir)
     before = _snapshot(run_dir)
     assert train_module.main(["--run-dir", run_dir, "--resume", "--no-progress", *flags]) == 2
     err = capsys.readouterr().err
@@ -266,9 +280,9 @@ def test_shape_changing_resume_is_refused_with_exit_2(uninterrupted, flags, need
     assert _snapshot(run_dir) == before  # nothing was touched
 
 
-def test_resume_with_another_algorithm_is_refused(uninterrupted, tmp_path, capsys):
+def test_resume_with_another_algorithm_is_refused(finished, tmp_path, capsys):
     run_dir = str(tmp_path / "run")
-    _copy_run(uninterrupted, run_dir)
+    _copy_run(finished, run_dir)
     with pytest.raises(SystemExit) as exc:
         train_module.main(["--run-dir", run_dir, "--resume", "--algo", "sac"])
     assert exc.value.code == 2
@@ -277,18 +291,18 @@ def test_resume_with_another_algorithm_is_refused(uninterrupted, tmp_path, capsy
         loop.train(preset("default", "sac", num_envs=8), run_dir=run_dir, resume=True)
 
 
-def test_a_run_dir_holding_a_run_is_not_overwritten(uninterrupted, tmp_path, capsys, monkeypatch):
+def test_a_run_dir_holding_a_run_is_not_overwritten(finished, tmp_path, capsys, monkeypatch):
     run_dir = str(tmp_path / "run")
-    _copy_run(uninterrupted, run_dir)
+    _copy_run(finished, run_dir)
     before = _snapshot(run_dir)
     monkeypatch.setattr(train_module, "train", lambda *a, **k: pytest.fail("trained over an existing run"))
     with pytest.raises(SystemExit) as exc:
-        train_module.main([*LONG, "--run-dir", run_dir, "--seed", "4"])
+        train_module.main([*SHORT, "--run-dir", run_dir, "--seed", "4"])
     assert exc.value.code == 2
     assert "already holds a run; pass --resume" in capsys.readouterr().err
     assert _snapshot(run_dir) == before
     with pytest.raises(SystemExit):
-        train_module.main([*LONG, "--run-dir", run_dir, "--resume", "--overwrite"])
+        train_module.main([*SHORT, "--run-dir", run_dir, "--resume", "--overwrite"])
     monkeypatch.undo()  # the real train() now: the Python API refuses too
     with pytest.raises(FileExistsError, match="already holds a run"):
         loop.train(preset("default", "seac", num_envs=8), run_dir=run_dir)
@@ -307,11 +321,11 @@ def test_overwrite_replaces_the_run(uninterrupted, tmp_path, monkeypatch):
     assert read_lines(run_dir) != read_lines(uninterrupted)
 
 
-def test_resume_of_a_finished_run_trains_no_more(uninterrupted, tmp_path, monkeypatch):
+def test_resume_of_a_finished_run_trains_no_more(finished, tmp_path, monkeypatch):
     run_dir = str(tmp_path / "run")
-    _copy_run(uninterrupted, run_dir)
+    _copy_run(finished, run_dir)
     assert _resume(run_dir, monkeypatch) == 0
-    _assert_same_as(run_dir, uninterrupted)
+    _assert_same_as(run_dir, finished)
 
 
 def _copy_run(src, dst):

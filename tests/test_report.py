@@ -59,13 +59,13 @@ def test_every_table_entry_is_produced_and_finite(tiny_report):
     assert data["python_loop"]["env_steps_per_s"] > 0 and data["python_loop"]["updates_per_s"] > 0
     assert data["throughput"]["env"]["rows"] and data["throughput"]["train"]["rows"]
 
-    tables = _tables((tiny_report / "report.md").read_text())
+    drawn = _tables((tiny_report / "report.md").read_text())
     # results, time to solve, peers, env throughput, train throughput
-    assert len(tables) == 5, [len(t) for t in tables]
-    results, time_to_solve, peer_rows, env_rows, train_rows = tables
+    assert len(drawn) == 5, [len(t) for t in drawn]
+    results, time_to_solve, peer_rows, env_rows, train_rows = drawn
     assert len(results) == 14 and all(len(r) == 5 for r in results)
     assert len(time_to_solve) == 8 and len(peer_rows) == 5
-    for table in tables:
+    for table in drawn:
         for row in table:
             for cell in row:
                 assert cell and not re.search(r"\bnan\b|\binf\b", cell, re.I), row

@@ -210,6 +210,7 @@ def leaves_equal(a, b):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
+@pytest.mark.slow  # ~55 s; CI runs it in the slow pass
 def test_same_seed_same_result_and_vmap_over_seeds():
     config = tiny()
     train = jax.jit(make_train(config))

@@ -7,12 +7,13 @@ import json
 import jax
 import pytest
 
-from seac_jax import loop
+from seac_jax import loop, programs
 from seac_jax import train as train_module
 from seac_jax.configs import default_preset
 
+# The values of tests/tiny.py's tiny_config("seac"), so this process compiles their programs once.
 TINY = [
-    "--num-envs", "8", "--total-steps", "160", "--actor-widths", "16", "--critic-widths", "16",
+    "--num-envs", "8", "--total-steps", "112", "--lr-final-fraction", "0.3", "--actor-widths", "16", "--critic-widths", "16",
     "--batch-size", "16", "--buffer-size", "256", "--warmup-steps", "32", "--updates-per-step", "2",
     "--eval-every", "32", "--eval-episodes", "8", "--substeps", "2", "--no-progress",
 ]
@@ -52,9 +53,9 @@ def test_bad_arguments_exit_2_with_the_value(args, needle, capsys, monkeypatch):
 def test_tiny_run_writes_config_metrics_and_final_eval(tmp_path, monkeypatch):
     monkeypatch.setattr(train_module, "FINAL_EVAL_EPISODES", 16)
     run_dir = tmp_path / "run"
-    assert train_module.main(TINY + ["--algo", "sac", "--run-dir", str(run_dir), "--seed", "3"]) == 0
+    assert train_module.main(TINY + ["--algo", "seac", "--run-dir", str(run_dir), "--seed", "3"]) == 0
     config = json.loads((run_dir / "config.json").read_text())
-    assert config["algo"] == "sac" and config["num_envs"] == 8 and config["seed"] == 3
+    assert config["algo"] == "seac" and config["num_envs"] == 8 and config["seed"] == 3
     lines = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
     assert len(lines) >= 3
     for key in ("env_steps", "updates", "wall_time", "critic_loss", "actor_loss", "alpha", "eval"):
@@ -67,7 +68,7 @@ def test_tiny_run_writes_config_metrics_and_final_eval(tmp_path, monkeypatch):
     # The run ends with a deployable policy beside its results.
     from seac_jax.policy import load
 
-    assert load(str(run_dir / "policy.npz")).action_dim == 2
+    assert load(str(run_dir / "policy.npz")).action_dim == 3
 
 
 @pytest.mark.slow  # ~1 min (trains in subprocesses); CI runs it in the slow pass
@@ -81,6 +82,7 @@ def test_no_recompilation_across_chunks():
             "seac", num_envs=8, total_steps=total_steps, actor_widths=(16,), critic_widths=(16,), batch_size=16,
             buffer_size=256, warmup_steps=32, updates_per_step=2, eval_every=32, eval_episodes=8, substeps=2,
         )
+        programs._cached_programs.cache_clear()  # build every program anew, as a fresh process would
         before = len(compiles)
         _, history = loop.train(cfg)
         return len(compiles) - before, len(history)

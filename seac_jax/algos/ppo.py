@@ -121,7 +121,6 @@ class PPOMetrics(NamedTuple):
 def make_ppo(config: PPOConfig) -> Trainer:
     """Build the PPO functions for a static config (elastic when the action has a duration)."""
     env, actor = env_and_policy(config)
-    action_dim = env.action_size
     critic = ValueNet(config.critic_widths)
     num_envs, unroll = config.num_envs, config.unroll_length
     rollout_size = config.rollout_size
