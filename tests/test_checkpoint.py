@@ -175,30 +175,28 @@ def test_kill_9_during_a_save_leaves_the_previous_checkpoint(tmp_path):
     assert RunCheckpointer(directory).steps() == [1, 2]
 
 
-@pytest.fixture(scope="module")
-def uninterrupted(tmp_path_factory):
-    """The reference: the LONG run, never interrupted."""
-    run_dir = str(tmp_path_factory.mktemp("uninterrupted") / "run")
+def _train_once(tmp_path_factory, name: str, args: list[str]) -> str:
+    """Run the CLI in-process to the end (16 final-evaluation tasks); its run dir."""
+    run_dir = str(tmp_path_factory.mktemp(name) / "run")
     old = train_module.FINAL_EVAL_EPISODES
     train_module.FINAL_EVAL_EPISODES = 16
     try:
-        assert train_module.main([*LONG, "--run-dir", run_dir]) == 0
+        assert train_module.main([*args, "--run-dir", run_dir]) == 0
     finally:
         train_module.FINAL_EVAL_EPISODES = old
     return run_dir
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """The reference: the LONG run, never interrupted."""
+    return _train_once(tmp_path_factory, "uninterrupted", LONG)
 
 
 @pytest.fixture(scope="module")
 def finished(tmp_path_factory):
     """A short run, finished, with its checkpoints."""
-    run_dir = str(tmp_path_factory.mktemp("finished") / "run")
-    old = train_module.FINAL_EVAL_EPISODES
-    train_module.FINAL_EVAL_EPISODES = 16
-    try:
-        assert train_module.main([*SHORT, "--run-dir", run_dir]) == 0
-    finally:
-        train_module.FINAL_EVAL_EPISODES = old
-    return run_dir
+    return _train_once(tmp_path_factory, "finished", SHORT)
 
 
 def _start(run_dir):
