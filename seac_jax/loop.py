@@ -20,7 +20,6 @@ from collections.abc import Callable, Sequence
 import jax
 import numpy as np
 
-from seac_jax.algos import make_algorithm
 from seac_jax.checkpoint import RunCheckpointer
 from seac_jax.configs import Config
 from seac_jax.plan import step_plan
@@ -139,7 +138,6 @@ def train(
     start = time.perf_counter()
     vmapped = seeds is not None
     layout = list(seeds) if vmapped else config.seed
-    trainer = make_algorithm(config)
     programs = programs_for(config, vmapped)
     plan = step_plan(config)
     hp = config.hyperparams()
@@ -150,7 +148,7 @@ def train(
     restored = None
     try:
         if resume:
-            restored = restore_compatible(config, trainer, layout, checkpointer, report)
+            restored = restore_compatible(config, layout, checkpointer, report)
         if restored is not None:
             state, eval_key = restored.payload["train_state"], restored.payload["eval_key"]
             done = int(restored.meta["done_iters"])

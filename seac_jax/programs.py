@@ -70,8 +70,9 @@ def programs_for(config: Config, vmapped: bool = False) -> Programs:
     return _cached_programs(dataclasses.replace(config, seed=0), vmapped)
 
 
-def state_shape(trainer: Trainer, config, seeds: int | Sequence[int]):
+def state_shape(config: Config, seeds: int | Sequence[int]):
     """The abstract checkpoint payload of a run (nothing is computed or compiled)."""
+    trainer = make_algorithm(config)
     train_key, _ = run_keys(seeds)
     hp = config.hyperparams()
 

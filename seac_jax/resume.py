@@ -6,14 +6,13 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Sequence
 
-from seac_jax.algos import make_algorithm
 from seac_jax.checkpoint import IncompatibleCheckpointError, RunCheckpointer
 from seac_jax.configs import Config
 from seac_jax.programs import state_shape
 from seac_jax.run_dir import CHECKPOINT_DIR, config_changes, load_run_config
 
 
-def restore_compatible(config: Config, trainer, seeds: int | Sequence[int], checkpointer: RunCheckpointer,
+def restore_compatible(config: Config, seeds: int | Sequence[int], checkpointer: RunCheckpointer,
                        report: Callable[[str], None]):
     """The newest good checkpoint (None if there is none), refused (IncompatibleCheckpointError)
     if it holds another algorithm or another state shape than ``config``."""
@@ -30,7 +29,7 @@ def restore_compatible(config: Config, trainer, seeds: int | Sequence[int], chec
             "resume it with its own algorithm or train in another run dir"
         )
     try:
-        restored = checkpointer.restore_latest(state_shape(trainer, config, seeds), report=report)
+        restored = checkpointer.restore_latest(state_shape(config, seeds), report=report)
     except IncompatibleCheckpointError as err:
         changes = config_changes(stored, config) if stored is not None else []
         raise IncompatibleCheckpointError(
@@ -64,7 +63,7 @@ def load_checkpoint(run_dir: str, config: Config | None = None, report: Callable
                 break
             except Exception:
                 continue
-        restored = checkpointer.restore_latest(state_shape(make_algorithm(config), config, seeds), report=report)
+        restored = checkpointer.restore_latest(state_shape(config, seeds), report=report)
     finally:
         checkpointer.close()
     if restored is None:
