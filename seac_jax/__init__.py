@@ -5,7 +5,15 @@ builders, the step plan. Training with logging and checkpoints is ``seac_jax.loo
 (``python -m seac_jax.train`` on the command line); deployment is ``seac_jax.policy``.
 """
 
-from seac_jax.algos import ALGOS, make_algorithm, make_env, make_train
+import os
+
+# XLA:CPU logs an error line for every program it loads from the persistent compilation
+# cache (it wrongly counts two LLVM tuning flags as missing CPU features, openxla/xla#44565).
+# Hide XLA's C++ log below FATAL unless the user chose a level; it takes effect only when
+# seac_jax is imported before jax (as the CLI does). Python-side errors are unaffected.
+os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+
+from seac_jax.algos import ALGOS, make_algorithm, make_env, make_train  # noqa: E402
 from seac_jax.configs import PPOConfig, SACConfig, default_preset, paper_preset, preset
 from seac_jax.env import (
     EnvParams,

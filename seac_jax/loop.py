@@ -9,7 +9,6 @@ benchmarks are thin layers over it.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import os
 import signal
 import sys
@@ -20,6 +19,7 @@ from collections.abc import Callable, Sequence
 import jax
 import numpy as np
 
+from seac_jax import compilation_cache as cache
 from seac_jax.checkpoint import RunCheckpointer
 from seac_jax.configs import Config
 from seac_jax.plan import step_plan
@@ -111,6 +111,7 @@ def train(
     seeds: Sequence[int] | None = None,
     budget_s: float | None = None,
     sinks: Sequence[Sink] = (),
+    compilation_cache: bool = True,
 ):
     """Train one agent (or one per seed in ``seeds``, vmapped); returns (final state, log lines).
 
@@ -123,7 +124,9 @@ def train(
     the newest good checkpoint in ``run_dir`` and ends bit-identical to a run never
     interrupted. A ``run_dir`` that already holds a run raises FileExistsError unless
     ``resume`` or ``overwrite``. ``budget_s`` stops at the first evaluation after that many
-    seconds (the history then ends before the plan's last env step).
+    seconds (the history then ends before the plan's last env step). Programs are loaded
+    from and saved to JAX's persistent compilation cache (``seac_jax.compilation_cache``)
+    unless ``compilation_cache`` is False.
     """
     config.validate()
     if run_dir is not None and not resume and holds_run(run_dir):
@@ -138,6 +141,8 @@ def train(
     start = time.perf_counter()
     vmapped = seeds is not None
     layout = list(seeds) if vmapped else config.seed
+    if compilation_cache:
+        cache.enable()
     programs = programs_for(config, vmapped)
     plan = step_plan(config)
     hp = config.hyperparams()
@@ -243,11 +248,20 @@ def final_evaluation(config: Config, state, episodes: int = FINAL_EVAL_EPISODES,
     """Deterministic evaluation on fresh tasks from a key used nowhere else.
 
     The key depends on the seed only, so runs of different algorithms with one seed are
-    evaluated on the same tasks (with ``vmapped``, every seed's policy meets config.seed's tasks).
+    evaluated on the same tasks (with ``vmapped``, every seed's policy meets config.seed's
+    tasks). The run's own evaluation program plays ``config.eval_episodes`` tasks at a
+    time, so nothing new compiles: one batch from the key itself when it holds
+    ``episodes`` tasks, else batch i from the i-th of the key's splits, cut to ``episodes``.
     """
-    evaluate = programs_for(dataclasses.replace(config, eval_episodes=episodes), vmapped).evaluate
+    evaluate = programs_for(config, vmapped).evaluate
     key = jax.random.key(config.seed + FINAL_EVAL_SEED_OFFSET)
-    if vmapped:  # every seed's policy meets the same tasks
-        seeds = np.asarray(state.env_steps).shape[0]
-        key = jax.random.wrap_key_data(np.tile(np.asarray(jax.random.key_data(key)), (seeds, 1)))
-    return _evaluation(evaluate(state, key), vmapped)
+    batches = -(-episodes // config.eval_episodes)
+    keys = [key] if batches == 1 else list(jax.random.split(key, batches))
+    seeds = np.asarray(state.env_steps).shape[0] if vmapped else None
+    parts = []
+    for batch_key in keys:
+        if vmapped:  # every seed's policy meets the same tasks
+            batch_key = jax.random.wrap_key_data(np.tile(np.asarray(jax.random.key_data(batch_key)), (seeds, 1)))
+        parts.append(jax.tree.map(np.asarray, evaluate(state, batch_key)))
+    metrics = jax.tree.map(lambda *xs: np.concatenate(xs, axis=-1)[..., :episodes], *parts)
+    return _evaluation(metrics, vmapped)

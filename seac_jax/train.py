@@ -65,6 +65,9 @@ class RunOptions:
     """Checkpoints kept."""
     progress: bool = True
     """Show a progress bar."""
+    compilation_cache: bool = True
+    """Load and save compiled programs in JAX's persistent cache (~/.cache/seac_jax/xla;
+    the environment variable SEAC_JAX_COMPILATION_CACHE names another directory, or 'off')."""
 
 
 def _cli_type(config_class: type) -> type:
@@ -146,7 +149,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         state, history = train(
             config, run_dir=run_dir, progress=run.progress, checkpoint_every=run.checkpoint_every,
-            keep=run.keep, resume=run.resume, overwrite=run.overwrite,
+            keep=run.keep, resume=run.resume, overwrite=run.overwrite, compilation_cache=run.compilation_cache,
         )
     except IncompatibleCheckpointError as err:
         print(f"error: cannot resume {run_dir}: {err}", file=sys.stderr)

@@ -1,0 +1,59 @@
+"""JAX's persistent compilation cache, on by default for training: where it lives, how to
+turn it off, and the lock that makes two runs starting at once safe.
+
+A second run of a config (another seed, another learning rate, a resume) then loads its
+programs from disk instead of compiling them again. The directory is
+``$XDG_CACHE_HOME/seac_jax/xla`` (``~/.cache/seac_jax/xla``); the environment variable
+``SEAC_JAX_COMPILATION_CACHE`` names another directory, or turns the cache off with
+``off`` (also ``0``, ``false``, ``no``, or empty). A size limit makes JAX guard every read
+and write with a file lock, so concurrent runs never see a half-written entry.
+"""
+
+from __future__ import annotations
+
+import os
+
+ENV_VAR = "SEAC_JAX_COMPILATION_CACHE"
+OFF_VALUES = ("", "0", "off", "false", "no")
+# Entries are a few MB each; the limit keeps the cache from growing without bound.
+MAX_SIZE_BYTES = 2 * 1024**3
+# Programs that compile faster than this are not worth a disk read (JAX's default is 1 s).
+MIN_COMPILE_SECONDS = 0.5
+
+
+def default_directory() -> str:
+    """The cache directory under the user's cache (``$XDG_CACHE_HOME`` or ``~/.cache``)."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "seac_jax", "xla")
+
+
+def configured_directory() -> str | None:
+    """The directory ``SEAC_JAX_COMPILATION_CACHE`` asks for (the default when unset), or
+    None when it turns the cache off."""
+    value = os.environ.get(ENV_VAR)
+    if value is None:
+        return default_directory()
+    if value.strip().lower() in OFF_VALUES:
+        return None
+    return os.path.expanduser(value)
+
+
+def enable(directory: str | None = None) -> str | None:
+    """Turn the persistent cache on at ``directory`` (default: ``configured_directory()``);
+    returns the directory used, or None when it is off.
+
+    A directory the user already gave JAX (``jax_compilation_cache_dir``) is kept as it is.
+    """
+    import jax
+
+    current = jax.config.jax_compilation_cache_dir
+    if current:
+        return current
+    directory = directory if directory is not None else configured_directory()
+    if directory is None:
+        return None
+    os.makedirs(directory, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", directory)
+    jax.config.update("jax_compilation_cache_max_size", MAX_SIZE_BYTES)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_SECONDS)
+    return directory

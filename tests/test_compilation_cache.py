@@ -1,0 +1,88 @@
+"""The persistent compilation cache: where it lives, how it is turned off, and that a second
+process loads every program from it (compiling nothing) and trains bit-identically."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from seac_jax import compilation_cache as cache
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+# A tiny run in a fresh interpreter: its final parameters and how many programs JAX
+# compiled (cache misses) and loaded (cache hits) from the persistent cache.
+RUN = """
+import json, sys
+import jax, numpy as np
+from jax import monitoring
+counts = {"/jax/compilation_cache/cache_hits": 0, "/jax/compilation_cache/cache_misses": 0}
+monitoring.register_event_listener(lambda name, **kw: name in counts and counts.__setitem__(name, counts[name] + 1))
+from seac_jax.loop import train
+from tests.tiny import tiny_config
+state, history = train(tiny_config("seac"), checkpoint_every=None)
+leaves = [np.asarray(x).tolist() for x in jax.tree.leaves(state.actor_params)]
+print("RESULT " + json.dumps({"hits": counts["/jax/compilation_cache/cache_hits"],
+      "misses": counts["/jax/compilation_cache/cache_misses"], "actor": leaves, "eval": history[-1]["eval"]}))
+"""
+
+
+def _run(home, cache_value: str | None = None) -> subprocess.Popen:
+    """Start the tiny run with ``home`` as the user's cache home and ``cache_value`` (None: unset)."""
+    env = {**os.environ, "XDG_CACHE_HOME": str(home), "PYTHONPATH": ROOT}
+    env.pop(cache.ENV_VAR, None)
+    if cache_value is not None:
+        env[cache.ENV_VAR] = cache_value
+    return subprocess.Popen([sys.executable, "-c", RUN], cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def _result(process: subprocess.Popen) -> dict:
+    out, err = process.communicate(timeout=600)
+    assert process.returncode == 0, err[-3000:]
+    line = next(x for x in out.splitlines() if x.startswith("RESULT "))
+    return json.loads(line[len("RESULT "):])
+
+
+def test_directory_follows_the_environment(monkeypatch, tmp_path):
+    monkeypatch.delenv(cache.ENV_VAR, raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert cache.configured_directory() == os.path.join(str(tmp_path), "seac_jax", "xla")
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    assert cache.configured_directory() == os.path.join(os.path.expanduser("~"), ".cache", "seac_jax", "xla")
+    for off in ("off", "OFF", "0", "false", "no", ""):
+        monkeypatch.setenv(cache.ENV_VAR, off)
+        assert cache.configured_directory() is None
+    monkeypatch.setenv(cache.ENV_VAR, str(tmp_path / "mine"))
+    assert cache.configured_directory() == str(tmp_path / "mine")
+
+
+def test_a_second_process_loads_every_program_and_trains_identically(tmp_path):
+    directory = tmp_path / "seac_jax" / "xla"  # the default directory under this cache home
+    cold = _result(_run(tmp_path))
+    entries = sorted(os.listdir(directory))
+    warm = _result(_run(tmp_path))
+    assert cold["misses"] >= 4 and cold["hits"] == 0, cold
+    assert warm["misses"] == 0 and warm["hits"] >= 4, warm
+    assert sorted(os.listdir(directory)) == entries  # the warm run wrote nothing new
+    assert warm["actor"] == cold["actor"] and warm["eval"] == cold["eval"]
+
+
+@pytest.mark.slow
+def test_two_processes_starting_at_once_share_an_empty_cache(tmp_path):
+    directory = str(tmp_path / "shared")
+    first, second = _run(tmp_path, directory), _run(tmp_path, directory)
+    a, b = _result(first), _result(second)
+    assert a["actor"] == b["actor"] and a["eval"] == b["eval"]
+    assert _result(_run(tmp_path, directory))["misses"] == 0
+
+
+@pytest.mark.slow
+def test_off_loads_and_writes_nothing(tmp_path):
+    result = _result(_run(tmp_path, "off"))
+    assert result["hits"] == 0 and result["misses"] == 0
+    assert not (tmp_path / "seac_jax").exists()
