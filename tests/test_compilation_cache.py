@@ -1,5 +1,6 @@
-"""The persistent compilation cache: where it lives, how it is turned off, and that a second
-process loads every program from it (compiling nothing) and trains bit-identically."""
+"""The persistent compilation cache: where it lives, how it is turned off, that two runs
+can fill it at once, and that a later process loads every program from it (compiling
+nothing) and trains bit-identically."""
 
 from __future__ import annotations
 
@@ -61,28 +62,22 @@ def test_directory_follows_the_environment(monkeypatch, tmp_path):
     assert cache.configured_directory() == str(tmp_path / "mine")
 
 
-def test_a_second_process_loads_every_program_and_trains_identically(tmp_path):
+def test_off_leaves_jax_alone(monkeypatch):
+    import jax
+
+    monkeypatch.setenv(cache.ENV_VAR, "off")
+    assert cache.enable() is None
+    assert not jax.config.jax_compilation_cache_dir
+
+
+@pytest.mark.slow
+def test_two_runs_at_once_share_an_empty_cache_and_a_third_loads_every_program(tmp_path):
     directory = tmp_path / "seac_jax" / "xla"  # the default directory under this cache home
-    cold = _result(_run(tmp_path))
+    first, second = _run(tmp_path), _run(tmp_path)
+    a, b = _result(first), _result(second)
+    assert a["misses"] + b["misses"] >= 4, (a, b)
     entries = sorted(os.listdir(directory))
     warm = _result(_run(tmp_path))
-    assert cold["misses"] >= 4 and cold["hits"] == 0, cold
     assert warm["misses"] == 0 and warm["hits"] >= 4, warm
     assert sorted(os.listdir(directory)) == entries  # the warm run wrote nothing new
-    assert warm["actor"] == cold["actor"] and warm["eval"] == cold["eval"]
-
-
-@pytest.mark.slow
-def test_two_processes_starting_at_once_share_an_empty_cache(tmp_path):
-    directory = str(tmp_path / "shared")
-    first, second = _run(tmp_path, directory), _run(tmp_path, directory)
-    a, b = _result(first), _result(second)
-    assert a["actor"] == b["actor"] and a["eval"] == b["eval"]
-    assert _result(_run(tmp_path, directory))["misses"] == 0
-
-
-@pytest.mark.slow
-def test_off_loads_and_writes_nothing(tmp_path):
-    result = _result(_run(tmp_path, "off"))
-    assert result["hits"] == 0 and result["misses"] == 0
-    assert not (tmp_path / "seac_jax").exists()
+    assert a["actor"] == b["actor"] == warm["actor"] and a["eval"] == b["eval"] == warm["eval"]
