@@ -44,6 +44,9 @@ class Trainer(NamedTuple):
 
 def run_iterations(iteration, state: State, hp: Hyperparams, iterations: jax.Array) -> tuple[State, Metrics]:
     """``iterations`` (traced) applications of ``iteration``; the metrics' means over them."""
+    # Under jit the loop body reuses the trace eval_shape makes for the metrics' shapes
+    # (tracing the iteration, env included, twice doubled the chunk's tracing time).
+    iteration = jax.jit(iteration)
     zeros = jax.tree.map(lambda m: jnp.zeros(m.shape, m.dtype), jax.eval_shape(lambda: iteration(state, hp)[1]))
 
     def body(_, carry):
