@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -18,6 +19,10 @@ def reset_batch(env: PointMassEnv, key: jax.Array, num_envs: int) -> State:
     return jax.vmap(env.reset)(jax.random.split(key, num_envs))
 
 
+# jit as a trace cache: a trainer's warm-up and its training chunk step the same env at the
+# same shapes, so the second program reuses the first's trace of the env (~2.5 s). It is
+# inlined into the caller's program as before.
+@functools.partial(jax.jit, static_argnums=0)
 def env_step_batch(env: PointMassEnv, states: State, actions: jax.Array) -> tuple[State, Transition]:
     """Step every env with auto-reset and return the transitions it produced."""
     # While training, up to half of the envs finish in a step (SEAC tasks take ~2 steps);
