@@ -12,6 +12,7 @@ and write with a file lock, so concurrent runs never see a half-written entry.
 from __future__ import annotations
 
 import os
+import sys
 
 ENV_VAR = "SEAC_JAX_COMPILATION_CACHE"
 OFF_VALUES = ("", "0", "off", "false", "no")
@@ -43,6 +44,8 @@ def enable(directory: str | None = None) -> str | None:
     returns the directory used, or None when it is off.
 
     A directory the user already gave JAX (``jax_compilation_cache_dir``) is kept as it is.
+    One that cannot be created leaves the cache off, with a one-line warning naming it
+    (a cache is an optimisation: the run goes on without it).
     """
     import jax
 
@@ -52,7 +55,12 @@ def enable(directory: str | None = None) -> str | None:
     directory = directory if directory is not None else configured_directory()
     if directory is None:
         return None
-    os.makedirs(directory, exist_ok=True)
+    try:
+        os.makedirs(directory, exist_ok=True)
+    except OSError as err:
+        print(f"warning: compilation cache off: cannot create {directory!r} ({err.strerror}); "
+              f"set {ENV_VAR} to a writable directory or 'off'", file=sys.stderr)
+        return None
     jax.config.update("jax_compilation_cache_dir", directory)
     jax.config.update("jax_compilation_cache_max_size", MAX_SIZE_BYTES)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_SECONDS)

@@ -20,8 +20,8 @@ def reset_batch(env: PointMassEnv, key: jax.Array, num_envs: int) -> State:
 
 
 # jit as a trace cache: a trainer's warm-up and its training chunk step the same env at the
-# same shapes, so the second program reuses the first's trace of the env (~2.5 s). It is
-# inlined into the caller's program as before.
+# same shapes, so the second program reuses the first's trace of the env (~2.5 s). Nested
+# in the caller's program, it computes bit for bit what it computed unjitted.
 @functools.partial(jax.jit, static_argnums=0)
 def env_step_batch(env: PointMassEnv, states: State, actions: jax.Array) -> tuple[State, Transition]:
     """Step every env with auto-reset and return the transitions it produced."""

@@ -70,6 +70,18 @@ def test_off_leaves_jax_alone(monkeypatch):
     assert not jax.config.jax_compilation_cache_dir
 
 
+def test_a_directory_that_cannot_be_made_leaves_the_cache_off_with_a_warning(monkeypatch, tmp_path, capsys):
+    import jax
+
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory")
+    monkeypatch.setenv(cache.ENV_VAR, str(blocker / "xla"))
+    assert cache.enable() is None
+    assert not jax.config.jax_compilation_cache_dir
+    err = capsys.readouterr().err
+    assert str(blocker / "xla") in err and cache.ENV_VAR in err
+
+
 @pytest.mark.slow
 def test_two_runs_at_once_share_an_empty_cache_and_a_third_loads_every_program(tmp_path):
     directory = tmp_path / "seac_jax" / "xla"  # the default directory under this cache home
