@@ -29,30 +29,29 @@ ALGOS = ("seac", "sac", "ppo", "eppo")
 PROGRAMS = ("init", "warmup", "chunk", "evaluate")
 
 
-def measure_in_process(algo: str, cache_dir: str | None) -> dict:
+def measure_in_process(algo: str, cache_dir: str) -> dict:
     """Lower and compile every program of ``algo``'s default config here; seconds and sizes."""
     import jax
     import numpy as np
 
-    if cache_dir is not None:
-        from seac_jax.compilation_cache import enable
-
-        enable(cache_dir)
+    from seac_jax.compilation_cache import enable
     from seac_jax.configs import default_preset
     from seac_jax.programs import programs_for, run_keys
 
+    enable(cache_dir)
     t_start = time.perf_counter()
     config = default_preset(algo)
     programs = programs_for(config)
     hp = config.hyperparams()
     train_key, eval_key = run_keys(config.seed)
-    state = jax.eval_shape(lambda k: programs.warmup(programs.init(k, hp)), train_key)
+    started = jax.eval_shape(programs.init, train_key, hp)
+    state = jax.eval_shape(programs.warmup, started)
     calls = {
         "init": (programs.init, (train_key, hp)),
-        "warmup": (programs.warmup, (jax.eval_shape(programs.init, train_key, hp),)),
+        "warmup": (programs.warmup, (started,)),
         "chunk": (programs.chunk, (state, hp, np.int32(1))),
+        "evaluate": (programs.evaluate, (state, eval_key)),
     }
-    calls["evaluate"] = (programs.evaluate, (state, eval_key))
     out = {}
     for name, (fn, args) in calls.items():
         t0 = time.perf_counter()
