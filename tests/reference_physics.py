@@ -45,3 +45,97 @@ def integrate(params, pos, vel, force, duration, dt=2e-5):
         pos = np.where(active, p_new, pos)
         vel = np.where(active, v_new, vel)
     return pos, vel
+
+
+def _moving_accel(vx, vy, fx, fy, mass, friction_accel, vmax):
+    """dv/dt of a moving body (no walls): F/m - mu g v/|v|, less its part along v at the speed limit."""
+    speed = np.sqrt(vx * vx + vy * vy)
+    inv = 1.0 / np.maximum(speed, 1e-300)
+    ux, uy = vx * inv, vy * inv
+    ax, ay = fx / mass - friction_accel * ux, fy / mass - friction_accel * uy
+    along = ax * ux + ay * uy
+    limited = (speed >= vmax * (1.0 - 1e-9)) & (along > 0.0)
+    along = np.where(limited, along, 0.0)
+    return ax - along * ux, ay - along * uy
+
+
+def moving_nodes(params, pos, vel, force, duration, node_dt=1e-4):
+    """The path of moving bodies (no walls) in float64 at nodes node_dt apart: (t, p, v).
+
+    Classical RK4 on m dv/dt = F - mu m g v/|v|, dp/dt = v, with the acceleration's part
+    along v removed at the speed limit and the speed kept to it: smooth while the body
+    moves but for a kink at the limit's onset (error ~1e-14 m without it, ~4e-6 m with
+    it at node_dt = 1e-4 s, measured against halving node_dt). Vectorised over a batch:
+    pos, vel, force (B, 2), duration (B,); returns t (S + 1, B), p and v (S + 1, B, 2),
+    each body's nodes stopping at its duration (repeated after it).
+    """
+    mass = float(params.mass)
+    k = float(params.friction_coefficient * params.gravity)
+    vmax = float(params.max_speed)
+    px, py = (np.array(pos, np.float64)[:, i] for i in (0, 1))
+    vx, vy = (np.array(vel, np.float64)[:, i] for i in (0, 1))
+    fx, fy = (np.array(force, np.float64)[:, i] for i in (0, 1))
+    duration = np.array(duration, np.float64)
+    t = np.zeros_like(duration)
+    ts, ps, vs = [t], [(px, py)], [(vx, vy)]
+    while np.any(t < duration):
+        h = np.clip(duration - t, 0.0, node_dt)
+        k1x, k1y = _moving_accel(vx, vy, fx, fy, mass, k, vmax)
+        k2x, k2y = _moving_accel(vx + 0.5 * h * k1x, vy + 0.5 * h * k1y, fx, fy, mass, k, vmax)
+        k3x, k3y = _moving_accel(vx + 0.5 * h * k2x, vy + 0.5 * h * k2y, fx, fy, mass, k, vmax)
+        k4x, k4y = _moving_accel(vx + h * k3x, vy + h * k3y, fx, fy, mass, k, vmax)
+        # dp/dt = v at the four stages: v, v + h/2 k1, v + h/2 k2, v + h k3.
+        px = px + h * (vx + h / 6.0 * (k1x + k2x + k3x))
+        py = py + h * (vy + h / 6.0 * (k1y + k2y + k3y))
+        nx = vx + h / 6.0 * (k1x + 2 * k2x + 2 * k3x + k4x)
+        ny = vy + h / 6.0 * (k1y + 2 * k2y + 2 * k3y + k4y)
+        scale = np.minimum(1.0, vmax / np.maximum(np.sqrt(nx * nx + ny * ny), 1e-300))
+        vx, vy, t = nx * scale, ny * scale, t + h
+        ts.append(t)
+        ps.append((px, py))
+        vs.append((vx, vy))
+    stack = lambda xs: np.stack([np.stack(x, -1) for x in xs])  # noqa: E731
+    return np.stack(ts), stack(ps), stack(vs)
+
+
+def disc_touches(params, pos, vel, force, duration, center, radius, node_dt=1e-4, samples=10, block=500):
+    """Where the paths of ``moving_nodes`` first touch discs (center (B, 2), radius).
+
+    Each node interval is sampled at ``samples`` points by cubic Hermite interpolation of
+    (p, v) at its ends (error < 1e-12 m), so the path is seen every node_dt / samples s.
+    Returns (clearance, touch_time, touch_pos, lowest_speed): the least distance to the
+    disc minus the radius (negative: the path goes in this deep), the first time the
+    path is within the disc (linear between samples; nan if never), the position there,
+    and the lowest speed at a node (where the body nearly stopped, which these paths
+    leave out).
+    """
+    t, p, v = moving_nodes(params, pos, vel, force, duration, node_dt)
+    center = np.asarray(center, np.float64)
+    s = (np.arange(1, samples + 1, dtype=np.float64) / samples)[None, :, None, None]
+    h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+    n = center.shape[0]
+    clearance = np.linalg.norm(p[0] - center, axis=-1) - radius
+    touch_time = np.where(clearance <= 0.0, 0.0, np.nan)
+    touch_pos = np.where((clearance <= 0.0)[:, None], p[0], np.nan)
+    prev_t, prev_p, prev_d = t[0], p[0], clearance.copy()
+    for i in range(0, len(t) - 1, block):
+        j = min(i + block, len(t) - 1)
+        h = (t[i + 1:j + 1] - t[i:j])[:, None, :, None]
+        path = h00 * p[i:j, None] + h10 * h * v[i:j, None] + h01 * p[i + 1:j + 1, None] + h11 * h * v[i + 1:j + 1, None]
+        when = t[i:j, None] + s[..., 0] * h[..., 0]
+        path, when = path.reshape(-1, n, 2), when.reshape(-1, n)
+        d = np.linalg.norm(path - center, axis=-1) - radius
+        clearance = np.minimum(clearance, d.min(axis=0))
+        # The first sample inside, and the one before it (linear between the two).
+        d_all = np.concatenate([prev_d[None], d])
+        t_all = np.concatenate([prev_t[None], when])
+        p_all = np.concatenate([prev_p[None], path])
+        inside = d_all[1:] <= 0.0
+        rows = np.nonzero(inside.any(axis=0) & np.isnan(touch_time))[0]
+        k = np.argmax(inside[:, rows], axis=0) + 1
+        d0, d1 = d_all[k - 1, rows], d_all[k, rows]
+        frac = d0 / np.maximum(d0 - d1, 1e-300)
+        touch_time[rows] = t_all[k - 1, rows] + frac * (t_all[k, rows] - t_all[k - 1, rows])
+        touch_pos[rows] = p_all[k - 1, rows] + frac[:, None] * (p_all[k, rows] - p_all[k - 1, rows])
+        prev_t, prev_p, prev_d = when[-1], path[-1], d[-1]
+    return clearance, touch_time, touch_pos, np.linalg.norm(v, axis=-1).min(axis=0)

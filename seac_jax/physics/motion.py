@@ -155,7 +155,7 @@ def make_phase(px, py, vx, vy, fx, fy, friction_accel, mass, vmax) -> Phase:
 def _arc(ph: Phase, sigma):
     """ARC at sigma: (xg, xe, vg, ve, t, s)."""
     a, k, s0, al, be = ph.a, ph.k, ph.s0, ph.alpha, ph.beta
-    t, s, e1, e2 = _arc_time_speed(ph, sigma)
+    t, s, e1, e2 = arc_time_speed(ph, sigma)
     e3 = jnp.sqrt(e1 * e2)
     vg = s0 * (al * e1 - be * e2)
     ve = s0 * ph.sin0 * e3
@@ -169,8 +169,8 @@ def _arc(ph: Phase, sigma):
     return xg, xe, vg, ve, t, s
 
 
-def _arc_time_speed(ph: Phase, sigma):
-    """ARC time and speed at sigma (the part the root solvers need)."""
+def arc_time_speed(ph: Phase, sigma):
+    """ARC time and speed at sigma, and the two decays e1, e2 (the part the root solvers need)."""
     a, k, s0, al, be = ph.a, ph.k, ph.s0, ph.alpha, ph.beta
     e1 = _exp(-(k - a) * sigma)
     e2 = _exp(-(k + a) * sigma)
@@ -302,7 +302,7 @@ def _arc_sigma(ph: Phase, time_left):
     sigma = jnp.where(grows & (time_left > decaying), jnp.where(miss_lo < miss_hi, lo, hi), 0.0)
     def newton(_, carry):
         sigma, lo, hi = carry
-        t, s, e1, e2 = _arc_time_speed(ph, sigma)
+        t, s, e1, e2 = arc_time_speed(ph, sigma)
         s = jnp.maximum(s, 1e-30)
         rest = _time_to_stop(ph, e1, e2)
         ds = s0 * ((a - k) * al * e1 - (k + a) * be * e2)
@@ -336,7 +336,7 @@ def phase_end(ph: Phase, time_left) -> PhaseEnd:
     is_arc = ph.kind == ARC
     # t_stop is inf where the body does not stop; it is read only where it stopped.
     sigma, stopped, t_stop = _arc_sigma(ph, time_left)
-    t_end, s_end, _, _ = _arc_time_speed(ph, sigma)
+    t_end, s_end, _, _ = arc_time_speed(ph, sigma)
     # The speed limit: s(sigma) = vmax on the rising branch. log s is a log-sum of
     # exponentials (convex), so Newton from the right (sigma_end) falls monotonically
     # onto the root.
@@ -348,7 +348,7 @@ def phase_end(ph: Phase, time_left) -> PhaseEnd:
     sig_grow = jnp.log(jnp.maximum(ph.vmax / jnp.maximum(s0 * al, 1e-30), 1.0)) / dk_grow
     sig_s = jnp.minimum(sigma, sig_grow)
     def limit_newton(_, sig_s):
-        _, s, e1, e2 = _arc_time_speed(ph, sig_s)
+        _, s, e1, e2 = arc_time_speed(ph, sig_s)
         s = jnp.maximum(s, 1e-30)
         slope = s0 * ((a - k) * al * e1 - (k + a) * be * e2) / s
         curve = s0 * ((a - k) ** 2 * al * e1 + (k + a) ** 2 * be * e2) / s - slope * slope
@@ -360,7 +360,7 @@ def phase_end(ph: Phase, time_left) -> PhaseEnd:
 
     sig_s = jax.lax.fori_loop(0, SAT_ITERS, limit_newton, sigma)
     sig_s = jnp.clip(sig_s, 0.0, sigma)
-    t_s, _, _, _ = _arc_time_speed(ph, sig_s)
+    t_s, _, _, _ = arc_time_speed(ph, sig_s)
     arc_q = jnp.where(hits_limit, sig_s, sigma)
     # A body that stops under a force within static friction stays put: the phase
     # takes all the time left. A stopped body whose force beats friction (it moved

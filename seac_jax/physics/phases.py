@@ -135,9 +135,9 @@ def integrate(params: EnvParams, pos, vel, force, duration, goal, obstacle, with
 
     Each phase advances the body to the end of its current motion (time up, stop,
     onset of the speed limit) or to the first wall contact, whichever comes first, so
-    ``params.substeps`` bounds the number of such events per step. The obstacle (and,
-    with ``goal_on_path``, the goal) is tested on chords between points of the exact
-    path equally spaced in time-like steps; a touch ends the step there.
+    ``params.substeps`` bounds the number of such events per step. The first touch of
+    the obstacle (and, with ``goal_on_path``, the goal) along the path ends the step
+    there (``seac_jax.physics.discs``).
     """
     piece = start_piece(pos, vel, duration)
     return jax.lax.fori_loop(0, params.substeps, lambda _, pc: phase(params, pc, force, duration, goal, obstacle, with_events), piece)
