@@ -49,6 +49,17 @@ def _result(process: subprocess.Popen) -> dict:
     return json.loads(line[len("RESULT "):])
 
 
+@pytest.fixture
+def no_jax_cache():
+    """JAX with no cache directory set (the suite's own session cache put back after)."""
+    import jax
+
+    saved = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", None)
+    yield
+    jax.config.update("jax_compilation_cache_dir", saved)
+
+
 def test_directory_follows_the_environment(monkeypatch, tmp_path):
     monkeypatch.delenv(cache.ENV_VAR, raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
@@ -62,7 +73,7 @@ def test_directory_follows_the_environment(monkeypatch, tmp_path):
     assert cache.configured_directory() == str(tmp_path / "mine")
 
 
-def test_off_leaves_jax_alone(monkeypatch):
+def test_off_leaves_jax_alone(monkeypatch, no_jax_cache):
     import jax
 
     monkeypatch.setenv(cache.ENV_VAR, "off")
@@ -70,7 +81,7 @@ def test_off_leaves_jax_alone(monkeypatch):
     assert not jax.config.jax_compilation_cache_dir
 
 
-def test_a_directory_that_cannot_be_made_leaves_the_cache_off_with_a_warning(monkeypatch, tmp_path, capsys):
+def test_a_directory_that_cannot_be_made_leaves_the_cache_off_with_a_warning(monkeypatch, tmp_path, capsys, no_jax_cache):
     import jax
 
     blocker = tmp_path / "a_file"
@@ -80,6 +91,16 @@ def test_a_directory_that_cannot_be_made_leaves_the_cache_off_with_a_warning(mon
     assert not jax.config.jax_compilation_cache_dir
     err = capsys.readouterr().err
     assert str(blocker / "xla") in err and cache.ENV_VAR in err
+
+
+def test_a_directory_already_given_to_jax_is_kept(monkeypatch, tmp_path, no_jax_cache):
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", str(tmp_path / "given"))
+    monkeypatch.setenv(cache.ENV_VAR, str(tmp_path / "other"))
+    assert cache.enable() == str(tmp_path / "given")
+    assert jax.config.jax_compilation_cache_dir == str(tmp_path / "given")
+    assert not (tmp_path / "other").exists()
 
 
 @pytest.mark.slow
