@@ -134,19 +134,23 @@ def _piece_end(ph: Phase, w_cut, q_cut, duration, j):
     return jnp.where(j + 1 >= PIECES, q_cut, q)
 
 
-def _candidate_pieces(ph: Phase, w_cut, q_cut, duration, c, radius):
-    """Bit j set where the j-th stretch (``_piece_end``) passes the ellipse bound."""
+def _candidate_pieces(ph: Phase, w_cut, q_cut, duration, c, radius, near):
+    """Bit j set where the j-th stretch (``_piece_end``) passes the ellipse bound; none
+    where the whole phase is not ``near`` (then, batched, the loop may not run at all)."""
 
-    def body(j, carry):
-        mask, ax, ay, sa, ta = carry
+    def body(carry):
+        j, mask, ax, ay, sa, ta = carry
         b = motion.point_on(ph, _piece_end(ph, w_cut, q_cut, duration, j))
         sb = _speed(b)
-        near = _ellipse_near(ax, ay, b.px, b.py, jnp.maximum(sa, sb) * (b.t - ta), c, radius)
-        mask = mask | jnp.where(near, jnp.left_shift(jnp.int32(1), j), 0)
-        return mask, b.px, b.py, sb, b.t
+        hit = _ellipse_near(ax, ay, b.px, b.py, jnp.maximum(sa, sb) * (b.t - ta), c, radius)
+        mask = mask | jnp.where(hit, jnp.left_shift(jnp.int32(1), j), 0)
+        return j + 1, mask, b.px, b.py, sb, b.t
 
-    start = (jnp.int32(0), ph.px, ph.py, ph.s0, jnp.zeros_like(ph.px))
-    return jax.lax.fori_loop(0, PIECES, body, start)[0]
+    def more(carry):
+        return near & (carry[0] < PIECES)
+
+    start = (jnp.int32(0), jnp.int32(0), ph.px, ph.py, ph.s0, jnp.zeros_like(ph.px))
+    return jax.lax.while_loop(more, body, start)[1]
 
 
 def _first_chord(ph: Phase, t0, t1, c, radius):
@@ -177,15 +181,16 @@ def _first_chord(ph: Phase, t0, t1, c, radius):
     return found, q_lo, q_hi, frac
 
 
-def _refine(ph: Phase, q_lo, q_hi, frac, c, radius) -> PointOnPhase:
+def _refine(ph: Phase, q_lo, q_hi, frac, c, radius, found) -> PointOnPhase:
     """The path's own first touch near the chord's: Newton steps on |p - c|^2 - r^2 in [q_lo, q_hi].
 
     The path is outside at q_lo; the steps stay in the bracket (halving it where a step
-    would leave), and the iterate closest to the circle is returned.
+    would leave), and the iterate closest to the circle is returned. Nothing is solved
+    where no chord was ``found`` (batched, the loop may not run at all).
     """
 
-    def body(_, carry):
-        lo, hi, q, best, g_best = carry
+    def body(carry):
+        i, lo, hi, q, best, g_best = carry
         pt = motion.point_on(ph, q)
         g = _gap(pt, c, radius)
         better = jnp.abs(g) < g_best
@@ -193,22 +198,27 @@ def _refine(ph: Phase, q_lo, q_hi, frac, c, radius) -> PointOnPhase:
         lo, hi = jnp.where(g > 0.0, q, lo), jnp.where(g > 0.0, hi, q)
         slope = 2.0 * ((pt.px - c[0]) * pt.vx + (pt.py - c[1]) * pt.vy) * pt.dt_dq
         new = q - g / jnp.where(slope < 0.0, slope, -1e-30)
-        return lo, hi, jnp.where((new > lo) & (new < hi), new, 0.5 * (lo + hi)), best, g_best
+        return i + 1, lo, hi, jnp.where((new > lo) & (new < hi), new, 0.5 * (lo + hi)), best, g_best
+
+    def more(carry):
+        return found & (carry[0] < REFINE_ITERS)
 
     q0 = q_lo + frac * (q_hi - q_lo)
     start = motion.point_on(ph, q0)
-    carry = (q_lo, q_hi, q0, start, jnp.full_like(q0, jnp.inf))
-    return jax.lax.fori_loop(0, REFINE_ITERS, body, carry)[3]
+    carry = (jnp.int32(0), q_lo, q_hi, q0, start, jnp.full_like(q0, jnp.inf))
+    return jax.lax.while_loop(more, body, carry)[4]
 
 
-def _disc_touch(ph: Phase, start: PointOnPhase, w_cut, q_cut, duration, c, radius):
+def _disc_touch(ph: Phase, start: PointOnPhase, last: PointOnPhase, w_cut, q_cut, duration, c, radius):
     """The first touch of the disc (c, radius) within ``duration`` of the phase: (found, point).
 
-    ``start`` is the body at the phase's start. The stretches that pass the ellipse bound
-    are searched, in order, chord by chord, until one holds a touch.
+    ``start`` and ``last`` are the body at the phase's start and at q_cut. The stretches
+    that pass the ellipse bound are searched, in order, chord by chord, until one holds a
+    touch.
     """
     starts_inside = _gap(start, c, radius) <= 0.0
-    mask = jnp.where(starts_inside, 0, _candidate_pieces(ph, w_cut, q_cut, duration, c, radius))
+    near = _ellipse_near(start.px, start.py, last.px, last.py, jnp.maximum(ph.s0, _speed(last)) * last.t, c, radius)
+    mask = _candidate_pieces(ph, w_cut, q_cut, duration, c, radius, near & ~starts_inside)
 
     def body(carry):
         mask, _, q_lo, q_hi, frac = carry
@@ -223,7 +233,7 @@ def _disc_touch(ph: Phase, start: PointOnPhase, w_cut, q_cut, duration, c, radiu
 
     zero = jnp.zeros_like(duration)
     _, found, q_lo, q_hi, frac = jax.lax.while_loop(more, body, (mask, jnp.zeros((), bool), zero, zero, zero))
-    hit = _pick(found, _refine(ph, q_lo, q_hi, frac, c, radius), start)
+    hit = _pick(found, _refine(ph, q_lo, q_hi, frac, c, radius, found), start)
     return found | starts_inside, hit
 
 
@@ -234,14 +244,13 @@ def first_disc_touch(params: EnvParams, ph: Phase, start, time0, q_cut, last: Po
     ``last`` the point at ``q_cut`` and ``phase_time`` its time since the phase began. The
     body stops at the touch point with the velocity it has there.
     """
-    del last  # the stretches end at q_cut itself
     px, py, vx, vy = start
     begin = PointOnPhase(px, py, vx, vy, jnp.zeros_like(px), jnp.ones_like(px))
     w_cut = motion.to_warped(ph, q_cut)
-    crash, crash_pt = _disc_touch(ph, begin, w_cut, q_cut, phase_time, obstacle, params.obstacle_radius)
+    crash, crash_pt = _disc_touch(ph, begin, last, w_cut, q_cut, phase_time, obstacle, params.obstacle_radius)
     found, code, pt = crash, jnp.where(crash, CRASH, NO_EVENT).astype(jnp.int32), crash_pt
     if params.goal_on_path:
-        goal_hit, goal_pt = _disc_touch(ph, begin, w_cut, q_cut, phase_time, goal, params.goal_radius)
+        goal_hit, goal_pt = _disc_touch(ph, begin, last, w_cut, q_cut, phase_time, goal, params.goal_radius)
         # The earlier touch along the path wins; on a tie the crash does.
         goal_first = goal_hit & (~crash | (goal_pt.t < crash_pt.t))
         found = crash | goal_hit
