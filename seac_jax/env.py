@@ -23,9 +23,9 @@ obstacle). That physics is ``seac_jax.physics``; the names it shares with the ta
 (``StepOutcome``, ``simulate_action``, ``simulate_step``, ``simulate_step_batch``,
 ``integrate_batch``) are re-exported here. Straight and curved motion alike match a fine
 float64 integration to its own error (``docs/physics.md``). ``PointMassEnv.step`` is
-written for one instance; ``PointMassEnv.step_batch`` computes the same for a batch,
-running the rare costly parts (event solves, later phases) only for the bodies that
-need them.
+written for one instance; under ``jax.vmap`` its physics runs batched
+(``simulate_step`` is a ``custom_vmap``), doing the rare costly parts (event solves,
+later phases) only for the bodies that need them.
 """
 
 from __future__ import annotations
@@ -210,13 +210,6 @@ class PointMassEnv(Env):
         out = simulate_step(self.params, s.pos, s.vel, force, duration, s.goal, s.obstacle)
         return self._after_step(state, duration, force, out)
 
-    def step_batch(self, states: State, actions: jax.Array) -> State:
-        """``jax.vmap(self.step)`` over a batch, with the physics of ``simulate_step_batch``."""
-        s: EnvState = states.pipeline_state
-        duration, force = jax.vmap(self.action_to_command)(actions)
-        out = simulate_step_batch(self.params, s.pos, s.vel, force, duration, s.goal, s.obstacle)
-        return jax.vmap(self._after_step)(states, duration, force, out)
-
     def _after_step(self, state: State, duration, force, out: StepOutcome) -> State:
         """Rewards, termination and the next state of one task from what the action did."""
         p = self.params
@@ -292,13 +285,13 @@ def auto_reset_batch(env: PointMassEnv, states: State, actions: jax.Array, max_r
     Resetting costs more than a step (rejection sampling draws 36 numbers), and under vmap
     every env pays for it every step. Here only the finished envs are reset, gathered
     ``max_resets`` at a time (default 1/32 of the batch; more passes when more finished).
-    The physics is ``env.step_batch``. The result equals
+    The physics is ``jax.vmap(env.step)`` (the batched physics). The result equals
     ``jax.vmap(auto_reset_step, in_axes=(None, 0, 0))`` exactly: each finished env's new
     task comes from its own key either way.
     """
     n = states.done.shape[0]
     m = max(1, n // 32) if max_resets is None else max(1, min(int(max_resets), n))
-    nxt = env.step_batch(states.replace(done=jnp.zeros_like(states.done)), actions)
+    nxt = jax.vmap(env.step)(states.replace(done=jnp.zeros_like(states.done)), actions)
     finished = nxt.done > 0.5
     ps: EnvState = nxt.pipeline_state
 

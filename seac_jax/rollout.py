@@ -58,8 +58,7 @@ def run_episodes(env: PointMassEnv, act: Callable[[jax.Array], jax.Array], key: 
 
     ``act`` maps a batch of observations to actions. Finished envs are left as they are
     (``env.step`` is a no-op once done), so the loop stops as soon as all are done.
-    ``env.step_batch`` is ``jax.vmap(env.step)`` with the physics's rare costly parts
-    computed only where needed.
+    ``jax.vmap(env.step)`` computes the physics's rare costly parts only where needed.
     """
     states = reset_batch(env, key, num_episodes)
     max_steps = env.params.max_steps
@@ -73,7 +72,7 @@ def run_episodes(env: PointMassEnv, act: Callable[[jax.Array], jax.Array], key: 
         return (c.t < max_steps) & jnp.any(c.states.done < 0.5)
 
     def body(c: Carry):
-        nxt = env.step_batch(c.states, act(c.states.obs))
+        nxt = jax.vmap(env.step)(c.states, act(c.states.obs))
         return Carry(nxt, c.returns + nxt.reward, c.t + 1)
 
     zero = jnp.zeros((num_episodes,), jnp.float32)

@@ -310,28 +310,3 @@ def test_auto_reset_batch_equals_vmapped_auto_reset(max_resets):
             np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-5)
         else:
             np.testing.assert_array_equal(x, y)
-
-
-def test_step_batch_matches_vmapped_step_near_walls_and_obstacle():
-    # Random states and actions crowded near the walls and the obstacle, so that the
-    # batched path's exact event solve (gathered rows) is exercised.
-    rng = np.random.default_rng(3)
-    n = 512
-    s = jax.vmap(ENV.reset)(jax.random.split(jax.random.key(4), n))
-    ang = rng.uniform(0, 2 * np.pi, n)
-    ps = s.pipeline_state.replace(
-        pos=jnp.asarray(rng.uniform(-1, 1, (n, 2)) * rng.choice([0.9, 1.0], (n, 1)), jnp.float32),
-        vel=jnp.asarray(np.stack([np.cos(ang), np.sin(ang)], 1) * rng.uniform(0, 2, (n, 1)), jnp.float32),
-        obstacle=jnp.asarray(rng.uniform(-0.3, 0.3, (n, 2)), jnp.float32),
-    )
-    s = s.replace(pipeline_state=ps)
-    actions = jnp.asarray(rng.uniform(-1, 1, (n, 3)), jnp.float32)
-    plain = jax.jit(jax.vmap(ENV.step))(s, actions)
-    batched = jax.jit(ENV.step_batch)(s, actions)
-    assert float(plain.metrics["crashed"].sum()) > 0
-    assert float((jnp.abs(plain.pipeline_state.pos) >= 1.0).any(axis=1).sum()) > 0
-    for x, y in zip(numeric_leaves(plain), numeric_leaves(batched)):
-        if np.issubdtype(x.dtype, np.floating):
-            np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-5)
-        else:
-            np.testing.assert_array_equal(x, y)

@@ -63,13 +63,65 @@ def _outcome(params: EnvParams, out: Piece, duration, goal) -> StepOutcome:
     return StepOutcome(new_pos, jnp.stack([out.vx, out.vy]), elapsed, crashed, reached)
 
 
-def simulate_step(params: EnvParams, pos, vel, force, duration, goal, obstacle) -> StepOutcome:
-    """One control step with the swept crash test (and goal test) applied."""
+def _step_one(params: EnvParams, pos, vel, force, duration, goal, obstacle) -> StepOutcome:
+    """``simulate_step`` for one body, as written (what ``jax.vmap`` of it means)."""
     out = integrate(params, pos, vel, force, duration, goal, obstacle, with_events=True)
     return _outcome(params, out, duration, goal)
 
 
-def simulate_step_batch(params: EnvParams, pos, vel, force, duration, goal, obstacle) -> StepOutcome:
-    """``jax.vmap(simulate_step)`` for a batch, computed by ``integrate_batch`` (same result)."""
+def _step_many(params: EnvParams, pos, vel, force, duration, goal, obstacle) -> StepOutcome:
+    """``jax.vmap(_step_one)`` over a batch, computed by ``integrate_batch``."""
     out = integrate_batch(params, pos, vel, force, duration, goal, obstacle, with_events=True)
     return jax.vmap(lambda o, d, g: _outcome(params, o, d, g))(out, duration, goal)
+
+
+def _as_batch(axis_size, in_batched, args):
+    """The per-body arguments with a leading batch axis each (unbatched ones broadcast)."""
+    return [a if b else jnp.broadcast_to(a, (axis_size, *jnp.shape(a))) for a, b in zip(args, in_batched)]
+
+
+def _plain_vmap(fun, axis_size, in_batched, params, args):
+    """``jax.vmap(fun)`` with per-row env constants: the generic path."""
+    params_axes = jax.tree.map(lambda b: 0 if b else None, in_batched[0])
+    return jax.vmap(fun, in_axes=(params_axes, *(0 if b else None for b in in_batched[1:])), axis_size=axis_size)(params, *args)
+
+
+@jax.custom_batching.custom_vmap
+def simulate_step(params: EnvParams, pos, vel, force, duration, goal, obstacle) -> StepOutcome:
+    """One control step with the swept crash test (and goal test) applied.
+
+    Under ``jax.vmap`` it runs ``simulate_step_batch``, which does the costly event
+    solve and later phases only for the bodies that need them (the same result); with
+    env constants that differ along the batch it runs the plain vmap of the one-body code.
+    """
+    return _step_one(params, pos, vel, force, duration, goal, obstacle)
+
+
+@simulate_step.def_vmap
+def _simulate_step_vmap(axis_size, in_batched, params, *args):
+    if any(jax.tree.leaves(in_batched[0])):
+        out = _plain_vmap(_step_one, axis_size, in_batched, params, args)
+    else:
+        out = simulate_step_batch(params, *_as_batch(axis_size, in_batched[1:], args))
+    return out, jax.tree.map(lambda _: True, out)
+
+
+@jax.custom_batching.custom_vmap
+def simulate_step_batch(params: EnvParams, pos, vel, force, duration, goal, obstacle) -> StepOutcome:
+    """``jax.vmap(simulate_step)`` for a batch, computed by ``integrate_batch`` (same result).
+
+    Under a further ``jax.vmap`` (seeds x envs) the two batch axes are run as one.
+    """
+    return _step_many(params, pos, vel, force, duration, goal, obstacle)
+
+
+@simulate_step_batch.def_vmap
+def _simulate_step_batch_vmap(axis_size, in_batched, params, *args):
+    if any(jax.tree.leaves(in_batched[0])):
+        out = _plain_vmap(_step_many, axis_size, in_batched, params, args)
+        return out, jax.tree.map(lambda _: True, out)
+    args = _as_batch(axis_size, in_batched[1:], args)
+    rows = args[0].shape[1]
+    flat = [a.reshape(axis_size * rows, *a.shape[2:]) for a in args]
+    out = jax.tree.map(lambda a: a.reshape(axis_size, rows, *a.shape[1:]), _step_many(params, *flat))
+    return out, jax.tree.map(lambda _: True, out)
