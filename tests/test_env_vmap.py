@@ -41,19 +41,14 @@ def _assert_close(a, b):
             np.testing.assert_array_equal(x, y)
 
 
-def test_vmapped_step_equals_one_instance_at_a_time_near_walls_and_obstacle():
+def test_vmapped_step_is_the_batched_physics_and_the_one_instance_result():
+    # Near walls and obstacle. jax.vmap(step) must be exactly the env's composition around
+    # simulate_step_batch (not the plain vmap of the one-body physics), and that must give
+    # what one instance at a time gives.
     s, actions = _crowded()
     batched = jax.jit(jax.vmap(ENV.step))(s, actions)
     assert float(batched.metrics["crashed"].sum()) > 0
     assert float((jnp.abs(batched.pipeline_state.pos) >= 1.0).any(axis=1).sum()) > 0
-    rows = [STEP(jax.tree.map(lambda x: x[i], s), actions[i]) for i in range(N)]
-    _assert_close(jax.tree.map(lambda *xs: jnp.stack(xs), *rows), batched)
-
-
-def test_vmapped_step_is_the_batched_physics_bit_for_bit():
-    # The env's own composition around simulate_step_batch, written out: jax.vmap(step)
-    # must be exactly this program, not the plain vmap of the one-body physics.
-    s, actions = _crowded()
 
     def by_hand(states, acts):
         duration, force = jax.vmap(ENV.action_to_command)(acts)
@@ -61,8 +56,10 @@ def test_vmapped_step_is_the_batched_physics_bit_for_bit():
         out = simulate_step_batch(ENV.params, ps.pos, ps.vel, force, duration, ps.goal, ps.obstacle)
         return jax.vmap(ENV._after_step)(states, duration, force, out)
 
-    for x, y in zip(numeric_leaves(jax.jit(jax.vmap(ENV.step))(s, actions)), numeric_leaves(jax.jit(by_hand)(s, actions))):
+    for x, y in zip(numeric_leaves(batched), numeric_leaves(jax.jit(by_hand)(s, actions))):
         np.testing.assert_array_equal(x, y)
+    rows = [STEP(jax.tree.map(lambda x: x[i], s), actions[i]) for i in range(N)]
+    _assert_close(jax.tree.map(lambda *xs: jnp.stack(xs), *rows), batched)
 
 
 @pytest.mark.slow
