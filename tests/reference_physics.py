@@ -98,44 +98,58 @@ def moving_nodes(params, pos, vel, force, duration, node_dt=1e-4):
     return np.stack(ts), stack(ps), stack(vs)
 
 
-def disc_touches(params, pos, vel, force, duration, center, radius, node_dt=1e-4, samples=10, block=500):
+def disc_touches(params, pos, vel, force, duration, center, radius, node_dt=1e-4, samples=10, nodes=None):
     """Where the paths of ``moving_nodes`` first touch discs (center (B, 2), radius).
 
     Each node interval is sampled at ``samples`` points by cubic Hermite interpolation of
     (p, v) at its ends (error < 1e-12 m), so the path is seen every node_dt / samples s.
+    Only intervals that can hold the closest approach or the first entry are sampled: the
+    path on an interval h long stays within h vmax / 2 of its nearer end, so an interval
+    whose ends are both farther than that beyond the nearest node (or outside the disc,
+    after the first node inside it) holds neither; the result is that of sampling all.
+    ``nodes`` is ``moving_nodes``'s result where the caller has it already.
     Returns (clearance, touch_time, touch_pos, lowest_speed): the least distance to the
     disc minus the radius (negative: the path goes in this deep), the first time the
     path is within the disc (linear between samples; nan if never), the position there,
     and the lowest speed at a node (where the body nearly stopped, which these paths
     leave out).
     """
-    t, p, v = moving_nodes(params, pos, vel, force, duration, node_dt)
+    t, p, v = moving_nodes(params, pos, vel, force, duration, node_dt) if nodes is None else nodes
     center = np.asarray(center, np.float64)
-    s = (np.arange(1, samples + 1, dtype=np.float64) / samples)[None, :, None, None]
+    radius = float(radius)
+    d_node = np.hypot(p[..., 0] - center[:, 0], p[..., 1] - center[:, 1]) - radius  # (S + 1, B)
+    h = t[1:] - t[:-1]
+    lower = np.minimum(d_node[:-1], d_node[1:]) - 0.5 * h * float(params.max_speed) * (1.0 + 1e-6) - 1e-12
+    node_min = d_node.min(axis=0)
+    inside_node = d_node <= 0.0
+    first_in = np.where(inside_node.any(axis=0), np.argmax(inside_node, axis=0), len(t))
+    before_first_in = np.arange(len(h))[:, None] < first_in
+    ii, bb = np.nonzero((h > 0.0) & ((lower <= node_min) | ((lower <= 0.0) & before_first_in)))  # ordered by ii
+
+    s = np.arange(1, samples + 1, dtype=np.float64) / samples
     h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
-    n = center.shape[0]
-    clearance = np.linalg.norm(p[0] - center, axis=-1) - radius
-    touch_time = np.where(clearance <= 0.0, 0.0, np.nan)
-    touch_pos = np.where((clearance <= 0.0)[:, None], p[0], np.nan)
-    prev_t, prev_p, prev_d = t[0], p[0], clearance.copy()
-    for i in range(0, len(t) - 1, block):
-        j = min(i + block, len(t) - 1)
-        h = (t[i + 1:j + 1] - t[i:j])[:, None, :, None]
-        path = h00 * p[i:j, None] + h10 * h * v[i:j, None] + h01 * p[i + 1:j + 1, None] + h11 * h * v[i + 1:j + 1, None]
-        when = t[i:j, None] + s[..., 0] * h[..., 0]
-        path, when = path.reshape(-1, n, 2), when.reshape(-1, n)
-        d = np.linalg.norm(path - center, axis=-1) - radius
-        clearance = np.minimum(clearance, d.min(axis=0))
-        # The first sample inside, and the one before it (linear between the two).
-        d_all = np.concatenate([prev_d[None], d])
-        t_all = np.concatenate([prev_t[None], when])
-        p_all = np.concatenate([prev_p[None], path])
-        inside = d_all[1:] <= 0.0
-        rows = np.nonzero(inside.any(axis=0) & np.isnan(touch_time))[0]
-        k = np.argmax(inside[:, rows], axis=0) + 1
-        d0, d1 = d_all[k - 1, rows], d_all[k, rows]
-        frac = d0 / np.maximum(d0 - d1, 1e-300)
-        touch_time[rows] = t_all[k - 1, rows] + frac * (t_all[k, rows] - t_all[k - 1, rows])
-        touch_pos[rows] = p_all[k - 1, rows] + frac[:, None] * (p_all[k, rows] - p_all[k - 1, rows])
-        prev_t, prev_p, prev_d = when[-1], path[-1], d[-1]
-    return clearance, touch_time, touch_pos, np.linalg.norm(v, axis=-1).min(axis=0)
+    hh = h[ii, bb][:, None, None]
+    path = (h00[:, None] * p[ii, bb][:, None] + h10[:, None] * hh * v[ii, bb][:, None]
+            + h01[:, None] * p[ii + 1, bb][:, None] + h11[:, None] * hh * v[ii + 1, bb][:, None])  # (M, K, 2)
+    when = t[ii, bb][:, None] + s * hh[..., 0]
+    d = np.linalg.norm(path - center[bb][:, None], axis=-1) - radius
+    clearance = node_min.copy()
+    np.minimum.at(clearance, bb, d.min(axis=1, initial=np.inf))
+
+    touch_time = np.where(d_node[0] <= 0.0, 0.0, np.nan)
+    touch_pos = np.where((d_node[0] <= 0.0)[:, None], p[0], np.nan)
+    inside = d <= 0.0
+    hits = np.nonzero(inside.any(axis=1))[0]
+    body, first = np.unique(bb[hits], return_index=True)  # each body's earliest interval with a sample inside
+    m = hits[first]
+    k = np.argmax(inside[m], axis=1)
+    # The sample before the first inside: the previous one, or the interval's start node.
+    prev = k > 0
+    d0 = np.where(prev, d[m, k - 1], d_node[ii[m], body])
+    t0 = np.where(prev, when[m, k - 1], t[ii[m], body])
+    p0 = np.where(prev[:, None], path[m, k - 1], p[ii[m], body])
+    frac = d0 / np.maximum(d0 - d[m, k], 1e-300)
+    fresh = np.isnan(touch_time[body])
+    touch_time[body[fresh]] = (t0 + frac * (when[m, k] - t0))[fresh]
+    touch_pos[body[fresh]] = (p0 + frac[:, None] * (path[m, k] - p0))[fresh]
+    return clearance, touch_time, touch_pos, np.hypot(v[..., 0], v[..., 1]).min(axis=0)

@@ -35,19 +35,19 @@ def _random_phases(rng, n):
     return np.zeros((n, 2)), vel, force, duration
 
 
-def _point_at(pos, vel, force, duration, when):
-    """Position and heading of the reference path at (about) time ``when`` (B,)."""
-    t, p, v = reference_physics.moving_nodes(P, pos, vel, force, duration)
+def _point_at(nodes, when):
+    """Position and heading of the reference path (``moving_nodes``) at (about) time ``when`` (B,)."""
+    t, p, v = nodes
     rows = np.arange(len(when))
     i = np.argmin(np.abs(t - when), axis=0)
     heading = v[i, rows]
     return p[i, rows], heading / np.maximum(np.linalg.norm(heading, axis=1, keepdims=True), 1e-12)
 
 
-def _obstacles_around_paths(rng, pos, vel, force, duration):
+def _obstacles_around_paths(rng, nodes, duration):
     """An obstacle beside each path: at r + u from a random point of it, u in +-3 mm."""
     n = len(duration)
-    at, heading = _point_at(pos, vel, force, duration, rng.uniform(0.0, 1.0, n) * duration)
+    at, heading = _point_at(nodes, rng.uniform(0.0, 1.0, n) * duration)
     side = np.where(rng.uniform(size=n) < 0.5, 1.0, -1.0)
     normal = side[:, None] * np.stack([-heading[:, 1], heading[:, 0]], 1)
     # Mostly beside the path (grazes), sometimes across it (deep touches).
@@ -79,8 +79,9 @@ def _check(seed, n, step, chunk, least_valid):
     (at least ``least_valid``) that keep moving."""
     rng = np.random.default_rng(seed)
     pos, vel, force, duration = _random_phases(rng, n)
-    obstacle = _obstacles_around_paths(rng, pos, vel, force, duration)
-    clearance, t_ref, p_ref, s_lo = reference_physics.disc_touches(P, pos, vel, force, duration, obstacle, R)
+    nodes = reference_physics.moving_nodes(P, pos, vel, force, duration)
+    obstacle = _obstacles_around_paths(rng, nodes, duration)
+    clearance, t_ref, p_ref, s_lo = reference_physics.disc_touches(P, pos, vel, force, duration, obstacle, R, nodes=nodes)
     valid = (s_lo > 0.05) & (np.linalg.norm(obstacle - pos, axis=1) > R + 1e-3)
     out = _env(step, pos, vel, force, duration, obstacle, chunk)
     crashed = out["crashed"] > 0.5
@@ -118,7 +119,8 @@ def test_the_issue_example_one_second_step_under_a_sideways_force():
     # of the misses as crashes.
     n = 160
     when = (np.arange(n) + 0.5) / n
-    at, heading = _point_at(np.zeros((n, 2)), np.tile([1.0, 0.0], (n, 1)), np.tile([0.0, 100.0], (n, 1)), np.ones(n), when)
+    start = (np.zeros((n, 2)), np.tile([1.0, 0.0], (n, 1)), np.tile([0.0, 100.0], (n, 1)), np.ones(n))
+    at, heading = _point_at(reference_physics.moving_nodes(P, *start), when)
     normal = np.stack([-heading[:, 1], heading[:, 0]], 1)
     cases = [(d, side) for d in (0.045, 0.040, 0.060) for side in (1.0, -1.0)]
     obstacle = np.concatenate([at + side * normal * d for d, side in cases])
