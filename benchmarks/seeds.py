@@ -13,12 +13,13 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
-from seac_jax.algos import make_algorithm
 from seac_jax.configs import Config
 from seac_jax.loop import train
 from seac_jax.plan import step_plan
+from seac_jax.programs import programs_for
 from seac_jax.rollout import EvalMetrics
 
 
@@ -65,7 +66,11 @@ def train_seeds(
 
 
 def evaluate_seeds(runs: SeedRuns, key: jax.Array, episodes: int) -> EvalMetrics:
-    """Per-task outcomes of every seed's policy on the same ``episodes`` tasks from ``key``."""
-    algo = make_algorithm(dataclasses.replace(runs.config, eval_episodes=episodes))
-    run = jax.jit(jax.vmap(algo.evaluate, in_axes=(0, None)))
-    return jax.tree.map(np.asarray, run(runs.states, key))
+    """Per-task outcomes of every seed's policy on the same ``episodes`` tasks from ``key``.
+
+    Runs the training's own evaluation program (compiled once per process), so as many
+    episodes as the training evaluates compile nothing new.
+    """
+    evaluate = programs_for(dataclasses.replace(runs.config, eval_episodes=episodes), vmapped=True).evaluate
+    keys = jnp.broadcast_to(key, (len(runs.seeds), *key.shape))
+    return jax.tree.map(np.asarray, evaluate(runs.states, keys))

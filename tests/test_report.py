@@ -54,6 +54,10 @@ def test_every_table_entry_is_produced_and_finite(tiny_report):
             if key.startswith("paper") or key == "algo":
                 continue
             assert isinstance(value, (int, float)) and math.isfinite(value), (row["algo"], key, value)
+    few, many = labels.task_counts(data)
+    assert (few, many) == (16, 16)  # a tiny run evaluates on as many tasks as it trains with
+    for run in data["algorithms"].values():
+        assert len(run["tasks100"]["control_steps"][0]) == few and run["eval1000"][0]["episodes"] == many
     for name, peer in data["peers"].items():
         assert peer["curve"] and peer["env_steps_per_s"] > 0 and peer["updates_per_s"] > 0, name
     assert data["python_loop"]["env_steps_per_s"] > 0 and data["python_loop"]["updates_per_s"] > 0
@@ -94,6 +98,11 @@ def test_resume_goes_on_from_the_finished_stages(tiny_report, tmp_path, monkeypa
 
     monkeypatch.setattr(collect, "run_algorithm", must_not_run)
     monkeypatch.setattr(collect.peers, "brax_trainers", must_not_run)
+    # The stages after "peers" run again; the killed run's own results stand in for them
+    # here (they are timed elsewhere: the fixture's run and tests/test_benchmarks.py).
+    rerun = []
+    monkeypatch.setattr(collect.peers, "python_loop", lambda **kw: rerun.append("python_loop") or data["python_loop"])
+    monkeypatch.setattr(collect, "run_throughput", lambda tiny: rerun.append("throughput") or data["throughput"])
     # Other flags than the killed run's are refused, naming what changed; nothing is lost.
     with pytest.raises(SystemExit, match="seeds: \\[0\\] -> \\[0, 1\\]"):
         report.main(["--tiny", "--seeds", "2", "--out", str(tmp_path), "--resume"])
@@ -104,3 +113,4 @@ def test_resume_goes_on_from_the_finished_stages(tiny_report, tmp_path, monkeypa
     assert resumed["total_wall_s"] > 100.0 and resumed["settings"]["resumed_after"] == "peers"
     assert "resumed after the stage 'peers'" in (tmp_path / "report.md").read_text()
     assert not (tmp_path / "partial.json").exists()
+    assert rerun == ["python_loop", "throughput"]

@@ -25,7 +25,7 @@ from seac_jax.evaluate import traces
 from seac_jax.learning_curve import first_reaching
 from seac_jax.rollout import summarize
 
-from benchmarks.report.labels import ALGOS, LABELS, SUCCESS_LEVELS
+from benchmarks.report.labels import ALGOS, LABELS, SUCCESS_LEVELS, TASKS_FEW, TASKS_MANY
 
 # The 100 tasks every algorithm meets (the paper's "one uniform seed"), and 1000 others.
 TASKS_100_SEED = 2024
@@ -52,6 +52,15 @@ def tiny_overrides(algo: str) -> dict:
     return common | dict(total_steps=4096, unroll_length=8, minibatches=2, eval_every=1024)
 
 
+def _task_counts(tiny: bool) -> tuple[int, int]:
+    """(few, many) tasks to evaluate on: a --tiny run evaluates as many as it trains with,
+    so its evaluations reuse the training's compiled program."""
+    if tiny:
+        episodes = tiny_overrides("seac")["eval_episodes"]
+        return episodes, episodes
+    return TASKS_FEW, TASKS_MANY
+
+
 def _decision_us(pol, repeats: int = 2000) -> float:
     obs = np.zeros(11, np.float32)
     pol.act(obs)
@@ -66,8 +75,9 @@ def run_algorithm(algo: str, seeds: list[int], budget_s: float, out_dir: str, ti
     """Train, evaluate and export one algorithm; every number the report needs from it."""
     config = preset("default", algo, **(tiny_overrides(algo) if tiny else {}))
     runs = train_seeds(config, seeds, budget_s=budget_s, progress=say)
-    tasks100 = evaluate_seeds(runs, jax.random.key(TASKS_100_SEED), 100)
-    tasks1000 = evaluate_seeds(runs, jax.random.key(TASKS_1000_SEED), 1000)
+    few, many = _task_counts(tiny)
+    tasks100 = evaluate_seeds(runs, jax.random.key(TASKS_100_SEED), few)
+    tasks1000 = evaluate_seeds(runs, jax.random.key(TASKS_1000_SEED), many)
     per_seed_1000 = [summarize(jax.tree.map(lambda x, i=i: x[i], tasks1000)) for i in range(len(seeds))]
     path = os.path.join(out_dir, "policies", f"{algo}.npz")
     os.makedirs(os.path.dirname(path), exist_ok=True)
@@ -151,6 +161,7 @@ def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
     budget_s = args.budget_minutes * 60
     settings = {"seeds": seeds, "budget_minutes": args.budget_minutes, "peer_budget_minutes": args.peer_budget_minutes,
                 "tiny": args.tiny, "tasks100_seed": TASKS_100_SEED, "tasks1000_seed": TASKS_1000_SEED,
+                "tasks_few": _task_counts(args.tiny)[0], "tasks_many": _task_counts(args.tiny)[1],
                 "joules_per_flop": JOULES_PER_FLOP, "argv": sys.argv[1:]}
     partial = os.path.join(args.out, "partial.json")
     earlier = _load_partial(partial, settings) if getattr(args, "resume", False) else None

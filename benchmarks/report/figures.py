@@ -10,7 +10,7 @@ matplotlib.use("Agg")  # files only; no display needed
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from benchmarks.report.labels import LABELS, PEER_ALGOS  # noqa: E402
+from benchmarks.report.labels import LABELS, PEER_ALGOS, task_counts  # noqa: E402
 from benchmarks.report.tables import main_table  # noqa: E402
 
 COLORS = {"seac": "#d62728", "sac": "#1f77b4", "eppo": "#ff7f0e", "ppo": "#2ca02c"}
@@ -139,7 +139,7 @@ def _control_steps(data: dict, out_dir: str) -> str:
     ax.set_ylabel("control steps per task (= energy, paper's count)")
     n_seeds = len(next(iter(data["algorithms"].values()))["seeds"])
     pooled = f"{n_seeds} seeds pooled" if n_seeds > 1 else "1 seed"
-    ax.set_title(f"Control steps over the same 100 tasks ({pooled}; jittered points; 500 = time-out)")
+    ax.set_title(f"Control steps over the same {task_counts(data)[0]} tasks ({pooled}; jittered points; 500 = time-out)")
     ax.grid(alpha=0.3, axis="y")
     ax.set_ylim(0, None)
     fig.subplots_adjust(bottom=0.2)
@@ -170,7 +170,7 @@ def _table(data: dict, out_dir: str) -> str:
     table.auto_set_font_size(False)
     table.set_fontsize(9)
     table.scale(1, 1.5)
-    ax.set_title("Results on 1000 fresh tasks (mean over seeds); paper's values in brackets", pad=12)
+    ax.set_title(f"Results on {task_counts(data)[1]} fresh tasks (mean over seeds); paper's values in brackets", pad=12)
     return _save(fig, out_dir, "results_table.png")
 
 

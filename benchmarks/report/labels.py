@@ -7,3 +7,11 @@ LABELS = {"seac": "SEAC", "sac": "SAC (5 Hz)", "eppo": "elastic PPO", "ppo": "PP
 SUCCESS_LEVELS = (0.9, 0.95)
 # Each Brax trainer run (benchmarks.peers) and the algorithm of ours it is set beside.
 PEER_ALGOS = {"brax_sac_5hz": "sac", "brax_sac_elastic": "seac", "brax_ppo_5hz": "ppo", "brax_ppo_elastic": "eppo"}
+# Fresh tasks every algorithm and seed meets: a few (the paper's 100, for Figure 5) and many.
+TASKS_FEW, TASKS_MANY = 100, 1000
+
+
+def task_counts(data: dict) -> tuple[int, int]:
+    """(few, many): how many tasks the report's two evaluations ran (a --tiny run runs fewer)."""
+    s = data["settings"]
+    return s.get("tasks_few", TASKS_FEW), s.get("tasks_many", TASKS_MANY)

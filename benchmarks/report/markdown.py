@@ -6,13 +6,14 @@ import json
 import os
 
 from benchmarks.report.figures import draw_all
-from benchmarks.report.labels import LABELS
+from benchmarks.report.labels import LABELS, task_counts
 from benchmarks.report.tables import peer_table, results_table, throughput_tables, time_to_table
 
 
 def write_markdown(data: dict, out_dir: str, figures: dict[str, str]) -> str:
     """report.md from the JSON and the figure files."""
     s = data["settings"]
+    few, many = task_counts(data)
     budget_notes = [LABELS[a] for a, r in data["algorithms"].items() if r["stopped_by_budget"]]
     resumed = (f" (resumed after the stage '{s['resumed_after']}' of a killed run; the time counts both parts)"
                if s.get("resumed_after") else "")
@@ -24,8 +25,8 @@ Every number below is in `report.json`; `python -m benchmarks.report --from-json
 
 Each algorithm trains its default preset (networks {', '.join(sorted({str(tuple(r['config']['actor_widths'])) for r in data['algorithms'].values()}))}; see docs/algorithms.md) with seeds {s['seeds']} vmapped in one program
 (budget {s['budget_minutes']} min per algorithm{'; stopped by the budget: ' + ', '.join(budget_notes) if budget_notes else ''}).
-Evaluations are deterministic (the policy's mean action). "1000 tasks" are fresh tasks from task seed
-{s['tasks1000_seed']}, "100 tasks" from task seed {s['tasks100_seed']}; every algorithm and seed meets the same tasks.
+Evaluations are deterministic (the policy's mean action). "{many} tasks" are fresh tasks from task seed
+{s['tasks1000_seed']}, "{few} tasks" from task seed {s['tasks100_seed']}; every algorithm and seed meets the same tasks.
 Rates and means are averaged over seeds. The paper's numbers (in brackets) are read off its figures
 (one env, 1.2 M steps, friction 0.6 in its text but 0.18 in its code; see REFERENCE.md).
 
@@ -51,7 +52,7 @@ exported policy on one observation, times the mean control steps.
 
 ![control rate]({figures['control_rate']})
 
-## Control steps per task over the same 100 tasks (like the paper's Figure 5)
+## Control steps per task over the same {few} tasks (like the paper's Figure 5)
 
 ![control steps]({figures['control_steps']})
 

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from benchmarks.report.labels import LABELS, PEER_ALGOS, SUCCESS_LEVELS
+from benchmarks.report.labels import LABELS, PEER_ALGOS, SUCCESS_LEVELS, task_counts
 from seac_jax.configs import config_from_json
 from seac_jax.learning_curve import first_reaching
 from seac_jax.plan import step_plan
@@ -27,7 +27,7 @@ def _mean(values) -> float:
 
 
 def main_table(data: dict) -> list[dict]:
-    """Rows of the results table: ours (mean over seeds, 1000 tasks) beside the paper."""
+    """Rows of the results table: ours (mean over seeds, the many tasks) beside the paper."""
     rows = []
     for algo, run in data["algorithms"].items():
         ev = run["eval1000"]
@@ -62,16 +62,17 @@ def main_table(data: dict) -> list[dict]:
 
 
 def results_table(data: dict) -> str:
-    """The results table: ours on 1000 tasks (mean over seeds) beside the paper's numbers."""
+    """The results table: ours on the many tasks (mean over seeds) beside the paper's numbers."""
     rows = main_table(data)
+    few, many = task_counts(data)
     return _markdown(
         ["", *[LABELS[r["algo"]] for r in rows]],
         [
-            ["success (1000 tasks)", *[_fmt(100 * r["success_rate"], 4, "%") for r in rows]],
+            [f"success ({many} tasks)", *[_fmt(100 * r["success_rate"], 4, "%") for r in rows]],
             ["crash", *[_fmt(100 * r["crash_rate"], 3, "%") for r in rows]],
             ["time-out", *[_fmt(100 * r["timeout_rate"], 3, "%") for r in rows]],
             ["mean return (paper)", *[f"{_fmt(r['mean_return'], 4)} ({_fmt(r['paper_return'])})" for r in rows]],
-            ["median control steps, 1000 / 100 tasks (paper, 100)",
+            [f"median control steps, {many} / {few} tasks (paper, 100)",
              *[f"{_fmt(r['median_control_steps'])} / {_fmt(r['median_control_steps_100'])} ({_fmt(r['paper_median_steps'])})" for r in rows]],
             ["mean control steps", *[_fmt(r["mean_control_steps"], 3) for r in rows]],
             ["mean task time (paper)", *[f"{_fmt(r['mean_task_time'], 3, ' s')} ({_fmt(r['paper_task_time'], 2, ' s')})" for r in rows]],
