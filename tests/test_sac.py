@@ -210,21 +210,15 @@ def leaves_equal(a, b):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
-@pytest.mark.slow  # ~55 s; CI runs it in the slow pass
-def test_same_seed_same_result_and_vmap_over_seeds():
+@pytest.mark.slow  # ~40 s; CI runs it in the slow pass
+def test_same_seed_same_result():
+    # Vmapped seeds equal to each seed alone: tests/test_loop.py (SAC) and tests/test_ppo.py.
     config = tiny()
     train = jax.jit(make_train(config))
     hp = config.hyperparams()
     a, _ = train(jax.random.key(3), hp)
     b, _ = train(jax.random.key(3), hp)
     leaves_equal(a.actor_params, b.actor_params)
-    keys = jnp.stack([jax.random.key(3), jax.random.key(4)])
-    batched, _ = jax.jit(jax.vmap(make_train(config), in_axes=(0, None)))(keys, hp)
-    first = jax.tree.map(lambda x: x[0], batched.actor_params)
-    for x, y in zip(jax.tree.leaves(first), jax.tree.leaves(a.actor_params)):
-        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-4, atol=1e-5)
-    second = jax.tree.map(lambda x: x[1], batched.actor_params)
-    assert not np.allclose(np.asarray(jax.tree.leaves(second)[0]), np.asarray(jax.tree.leaves(first)[0]))
 
 
 def test_paper_preset_values():
