@@ -15,9 +15,11 @@ import jax
 # One compilation cache for the whole session, in a fresh temporary directory (the
 # user's own cache is left alone): many tests build the same env and trainer programs,
 # and the session and its subprocesses then compile each one once. Subprocesses
-# inherit it through the environment variable.
-_SESSION_CACHE = tempfile.mkdtemp(prefix="seac_jax_tests_xla_")
-atexit.register(shutil.rmtree, _SESSION_CACHE, ignore_errors=True)
+# inherit it through the environment variable. SEAC_JAX_TEST_CACHE names a directory to
+# use instead, kept afterwards (.ci/run shares one between the default and slow runs).
+_SESSION_CACHE = os.environ.get("SEAC_JAX_TEST_CACHE") or tempfile.mkdtemp(prefix="seac_jax_tests_xla_")
+if not os.environ.get("SEAC_JAX_TEST_CACHE"):
+    atexit.register(shutil.rmtree, _SESSION_CACHE, ignore_errors=True)
 os.environ["SEAC_JAX_COMPILATION_CACHE"] = _SESSION_CACHE
 jax.config.update("jax_compilation_cache_dir", _SESSION_CACHE)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.3)
