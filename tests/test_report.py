@@ -12,7 +12,8 @@ import pytest
 from benchmarks import report
 from benchmarks.report import collect, labels, tables
 
-# About four minutes (every trainer compiles once): run by .ci/run after the default tests.
+# The longest test of the suite (every trainer compiles once, the benchmarks run): run by
+# .ci/run after the default tests. It covers the benchmark scripts and Brax's trainers too.
 pytestmark = pytest.mark.slow
 
 FIGURES = ("return.png", "task_time.png", "control_rate.png", "control_steps.png", "results_table.png")
@@ -81,6 +82,28 @@ def test_every_table_entry_is_produced_and_finite(tiny_report):
         assert all(cell != "-" for cell in row[:3]), row
 
 
+def test_the_benchmarks_and_peers_write_complete_finite_rows(tiny_report):
+    # The report's throughput stage runs the two benchmark scripts (the env one in a fresh
+    # process, one JAX device per core) and its peers stage Brax's own SAC and PPO
+    # trainers on both envs through the Brax API.
+    data = json.loads((tiny_report / "report.json").read_text())
+    env = data["throughput"]["env"]
+    assert [row["num_envs"] for row in env["rows"]] == [4, 32]
+    for row in env["rows"]:
+        for key in ("exact_steps_per_s", "exact_one_device_steps_per_s", "minimal_jax_steps_per_s",
+                    "minimal_numpy_steps_per_s", "exact_over_numpy"):
+            assert math.isfinite(row[key]) and row[key] > 0, (row["num_envs"], key)
+        assert row["devices"] == env["num_devices"] >= 1  # 4 and 32 envs split evenly
+    assert env["cpu_count"] >= 1 and env["jax_version"]
+    train = {row["algo"]: row for row in data["throughput"]["train"]["rows"]}
+    assert train["sac"]["updates_per_s"] > 0 and math.isfinite(train["sac"]["flops_per_update"])
+    assert train["sac"]["flops_per_update"] > 0 and 0 < train["sac"]["share_of_matmul_rate"]
+    assert train["eppo"]["env_steps_per_s"] > 0
+    assert sorted(data["peers"]) == sorted(labels.PEER_ALGOS)
+    for name, peer in data["peers"].items():
+        assert all(math.isfinite(point["mean_return"]) for point in peer["curve"]), name
+
+
 def test_from_json_redraws_the_same_report(tiny_report, tmp_path):
     assert report.main(["--from-json", str(tiny_report / "report.json"), "--out", str(tmp_path)]) == 0
     assert (tmp_path / "report.md").read_text() == (tiny_report / "report.md").read_text()
@@ -99,7 +122,7 @@ def test_resume_goes_on_from_the_finished_stages(tiny_report, tmp_path, monkeypa
     monkeypatch.setattr(collect, "run_algorithm", must_not_run)
     monkeypatch.setattr(collect.peers, "brax_trainers", must_not_run)
     # The stages after "peers" run again; the killed run's own results stand in for them
-    # here (they are timed elsewhere: the fixture's run and tests/test_benchmarks.py).
+    # here (the fixture's run covers them).
     rerun = []
     monkeypatch.setattr(collect.peers, "python_loop", lambda **kw: rerun.append("python_loop") or data["python_loop"])
     monkeypatch.setattr(collect, "run_throughput", lambda tiny: rerun.append("throughput") or data["throughput"])
