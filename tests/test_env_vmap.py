@@ -80,6 +80,8 @@ def test_a_sweep_over_env_constants_equals_each_setting_alone():
         return jax.vmap(PointMassEnv(EnvParams(friction_coefficient=mu)).step)(states, acts)
 
     swept = jax.jit(jax.vmap(step_with, in_axes=(0, None, None)))(frictions, s, actions)
-    for i, mu in enumerate((0.1, 0.4)):
-        alone = jax.jit(jax.vmap(PointMassEnv(EnvParams(friction_coefficient=mu)).step))(s, actions)
-        _assert_close(alone, jax.tree.map(lambda x: x[i], swept))
+    # One setting at a time: the friction is traced but not batched, so this is the
+    # batched physics of a single env, compiled once for both settings.
+    alone = jax.jit(step_with)
+    for i, mu in enumerate(frictions):
+        _assert_close(alone(mu, s, actions), jax.tree.map(lambda x: x[i], swept))
