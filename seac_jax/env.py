@@ -30,6 +30,8 @@ later phases) only for the bodies that need them.
 
 from __future__ import annotations
 
+import copy
+
 import jax
 import jax.numpy as jnp
 from brax.envs.base import Env, State
@@ -265,7 +267,43 @@ def auto_reset_step(env: PointMassEnv, state: State, action: jax.Array) -> State
     the transition's terminal observation stays available in ``info["final_obs"]``,
     with ``done`` and ``info["truncation"]`` describing the finished step, so learners
     can bootstrap at the time limit. ``metrics`` describe the finished step.
+
+    Under ``jax.vmap`` it runs ``auto_reset_batch`` (the same result), which draws fresh
+    tasks only for the envs that finished; with env constants that differ along the
+    batch it runs the plain vmap of this one-env code.
     """
+
+    # A custom_vmap may not close over batched values: the env's constants are an argument.
+    @jax.custom_batching.custom_vmap
+    def step(params, state, action):
+        return _auto_reset_one(_with_params(env, params), state, action)
+
+    @step.def_vmap
+    def _batched(axis_size, in_batched, params, state, action):
+        if any(jax.tree.leaves(in_batched[0])):
+            params_axes = jax.tree.map(lambda b: 0 if b else None, in_batched[0])
+            axes = [jax.tree.map(lambda b: 0 if b else None, b) for b in in_batched[1:]]
+            out = jax.vmap(lambda p, s, a: _auto_reset_one(_with_params(env, p), s, a),
+                           in_axes=(params_axes, *axes), axis_size=axis_size)(params, state, action)
+        else:
+            state, action = jax.tree.map(
+                lambda x, b: x if b else jnp.broadcast_to(x, (axis_size, *jnp.shape(x))),
+                (state, action), (in_batched[1], in_batched[2]))
+            out = auto_reset_batch(env, state, action)
+        return out, jax.tree.map(lambda _: True, out)
+
+    return step(env.params, state, action)
+
+
+def _with_params(env: PointMassEnv, params: EnvParams) -> PointMassEnv:
+    """The env with other (perhaps traced) constants: the constructor's checks need concrete ones."""
+    clone = copy.copy(env)
+    clone.params = params
+    return clone
+
+
+def _auto_reset_one(env: PointMassEnv, state: State, action: jax.Array) -> State:
+    """``auto_reset_step`` for one env, as written (what ``jax.vmap`` of it means)."""
     # The state handed in is always live (a finished task was replaced last call), so
     # its done flag, which describes the previous transition, must not freeze it.
     nxt = env.step(state.replace(done=jnp.zeros_like(state.done)), action)

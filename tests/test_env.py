@@ -286,27 +286,36 @@ def test_no_retracing_on_repeated_calls():
     assert step._cache_size() == 1
 
 
-@pytest.mark.parametrize("max_resets", [1, 3, 64])
-def test_auto_reset_batch_equals_vmapped_auto_reset(max_resets):
-    # From every state of a 40-step trajectory (many tasks finish and are reset), one
-    # auto_reset_batch step equals one vmapped auto_reset_step: discrete leaves (keys,
-    # counters, done flags, fresh tasks) exactly, floats to float32 round-off (the
-    # batched physics is compiled separately, so XLA may round differently). max_resets=1
-    # makes the resets take several passes whenever envs finish together.
-    keys = jax.random.split(jax.random.key(9), 64)
-    states = jax.vmap(ENV.reset)(keys)
-    plain_fn = lambda s, a: jax.vmap(auto_reset_step, in_axes=(None, 0, 0))(ENV, s, a)  # noqa: E731
-    batch_fn = lambda s, a: auto_reset_batch(ENV, s, a, max_resets=max_resets)  # noqa: E731
+# auto_reset_step applied to each env on its own, in turn (lax.map: a scan over the envs,
+# so the one-env code runs, not its batched version): the per-instance semantics.
+ONE_ENV_AT_A_TIME = jax.jit(lambda s, a: jax.lax.map(lambda sa: auto_reset_step(ENV, *sa), (s, a)))
+
+
+@pytest.mark.parametrize("max_resets", [None, 1, 64])
+def test_vmapped_auto_reset_equals_one_env_at_a_time(max_resets):
+    # Over a 40-step trajectory of 64 envs (many tasks finish and are reset), each batched
+    # step equals auto_reset_step applied to each env alone: discrete leaves (keys,
+    # counters, done flags, fresh tasks) exactly, floats to float32 round-off (the batched
+    # physics is compiled separately). None: jax.vmap(auto_reset_step), which runs
+    # auto_reset_batch (2 resets a pass at 64 envs); max_resets=1 takes several passes
+    # whenever envs finish together, 64 always one.
+    states = jax.vmap(ENV.reset)(jax.random.split(jax.random.key(9), 64))
+    if max_resets is None:
+        batch_fn = lambda s, a: jax.vmap(auto_reset_step, in_axes=(None, 0, 0))(ENV, s, a)  # noqa: E731
+    else:
+        batch_fn = lambda s, a: auto_reset_batch(ENV, s, a, max_resets=max_resets)  # noqa: E731
 
     def body(s, _):
         a = jax.vmap(goal_seeking)(s.obs)
-        plain, batched = plain_fn(s, a), batch_fn(s, a)
-        return plain, (plain, batched)
+        nxt = batch_fn(s, a)
+        return nxt, (s, a, nxt)
 
-    _, (plain, batched) = jax.jit(lambda s: jax.lax.scan(body, s, None, 40))(states)
-    assert int(plain.done.sum()) > 0 and int(plain.done.sum(axis=1).max()) > 1
-    for x, y in zip(numeric_leaves(plain), numeric_leaves(batched)):
-        if np.issubdtype(x.dtype, np.floating):
-            np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-5)
-        else:
-            np.testing.assert_array_equal(x, y)
+    _, (before, actions, after) = jax.jit(lambda s: jax.lax.scan(body, s, None, 40))(states)
+    assert int(after.done.sum()) > 0 and int(after.done.sum(axis=1).max()) > 1
+    for t in range(0, 40, 3):
+        at = lambda tree: jax.tree.map(lambda x: x[t], tree)  # noqa: E731
+        for x, y in zip(numeric_leaves(ONE_ENV_AT_A_TIME(at(before), actions[t])), numeric_leaves(at(after))):
+            if np.issubdtype(x.dtype, np.floating):
+                np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-5)
+            else:
+                np.testing.assert_array_equal(x, y)
