@@ -3,8 +3,11 @@
 Runs a simple goal-seeking policy (so that tasks finish and auto-reset happens) over
 1 to 65 536 envs and writes a JSON file. Printed side by side in the same run:
 
-* ``exact``: ``PointMassEnv`` with ``auto_reset_batch``: the exact phase physics, swept
-  crash test and fresh random tasks (spawn rules) for the envs that finished.
+* ``exact``: ``PointMassEnv`` stepped as Brax and gymnax code batch an env,
+  ``jax.vmap(auto_reset_step)``: the exact phase physics, swept crash test and fresh
+  random tasks (spawn rules) for the envs that finished. Under ``vmap`` it runs
+  ``auto_reset_batch``, which is also timed by itself on one device (``batch_one_device``):
+  ``vmap_over_batch`` is the ratio of the two on one device.
 * ``minimal_jax``: the task with one explicit Euler step per action (friction, speed
   limit, walls, end-point crash and goal tests, reward, observation, time limit, fresh
   uniform tasks), no event solving: what exact physics costs is the gap.
@@ -30,7 +33,7 @@ import numpy as np
 
 from benchmarks.results_io import write_result
 from seac_jax.devices import env_mesh, over_devices, shard_envs, use_cpu_cores
-from seac_jax.env import EnvParams, PointMassEnv, auto_reset_batch
+from seac_jax.env import EnvParams, PointMassEnv, auto_reset_batch, auto_reset_step
 
 BATCH_SIZES = (1, 16, 256, 1024, 4096, 16384, 65536)
 
@@ -56,13 +59,18 @@ def time_scan(run, state, steps_per_call: int, num_envs: int, min_seconds: float
     return calls * steps_per_call * num_envs / elapsed, compile_s
 
 
-def exact_env_runner(num_envs: int, steps: int, params: EnvParams, num_devices: int = 1):
-    """Jitted scan of ``steps`` auto-reset steps of PointMassEnv over ``num_envs``, split over ``num_devices``."""
+def exact_env_runner(num_envs: int, steps: int, params: EnvParams, num_devices: int = 1, batched_call: bool = False):
+    """Jitted scan of ``steps`` auto-reset steps of PointMassEnv over ``num_envs``, split over ``num_devices``.
+
+    ``jax.vmap(auto_reset_step)``, or ``auto_reset_batch`` called directly with ``batched_call``.
+    """
     env = PointMassEnv(params)
 
     def body(states, _):
         actions = jax.vmap(goal_seeking)(states.obs)
-        return auto_reset_batch(env, states, actions), None
+        if batched_call:
+            return auto_reset_batch(env, states, actions), None
+        return jax.vmap(auto_reset_step, in_axes=(None, 0, 0))(env, states, actions), None
 
     # No donation: a fresh state shares one buffer between obs and final_obs.
     mesh = env_mesh(num_devices)
@@ -210,7 +218,8 @@ def main(argv=None) -> dict:
 
     params = EnvParams()
     rows = []
-    print(f"{'envs':>7} {'devices':>7} {'exact M/s':>10} {'exact 1-dev':>11} {'minimal JAX M/s':>16} {'minimal NumPy M/s':>18} {'exact/NumPy':>12}")
+    print(f"{'envs':>7} {'devices':>7} {'exact M/s':>10} {'exact 1-dev':>11} {'vmap/batch':>10} {'minimal JAX M/s':>16} "
+          f"{'minimal NumPy M/s':>18} {'exact/NumPy':>12}")
     for n in args.sizes:
         used = devices if n % devices == 0 else 1
         run, state = exact_env_runner(n, args.steps, params, used)
@@ -220,6 +229,8 @@ def main(argv=None) -> dict:
             exact_one, _ = time_scan(run, state, args.steps, n, args.min_seconds)
         else:
             exact_one = exact
+        run, state = exact_env_runner(n, args.steps, params, 1, batched_call=True)
+        batch_one, _ = time_scan(run, state, args.steps, n, args.min_seconds)
         run, state = minimal_jax_runner(n, args.steps, used)
         minimal, _ = time_scan(run, state, args.steps, n, args.min_seconds)
         numpy_rate = minimal_numpy_steps_per_s(n, args.min_seconds)
@@ -229,6 +240,8 @@ def main(argv=None) -> dict:
                 devices=used,
                 exact_steps_per_s=exact,
                 exact_one_device_steps_per_s=exact_one,
+                batch_one_device_steps_per_s=batch_one,
+                vmap_over_batch=exact_one / batch_one,
                 exact_compile_s=exact_compile,
                 minimal_jax_steps_per_s=minimal,
                 minimal_numpy_steps_per_s=numpy_rate,
@@ -236,7 +249,7 @@ def main(argv=None) -> dict:
             )
         )
         print(
-            f"{n:>7} {used:>7} {exact / 1e6:>10.3f} {exact_one / 1e6:>11.3f} {minimal / 1e6:>16.3f} "
+            f"{n:>7} {used:>7} {exact / 1e6:>10.3f} {exact_one / 1e6:>11.3f} {exact_one / batch_one:>10.2f} {minimal / 1e6:>16.3f} "
             f"{numpy_rate / 1e6:>18.3f} {exact / numpy_rate:>12.2f}"
         )
     result = dict(

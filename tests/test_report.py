@@ -90,8 +90,8 @@ def test_the_benchmarks_and_peers_write_complete_finite_rows(tiny_report):
     env = data["throughput"]["env"]
     assert [row["num_envs"] for row in env["rows"]] == [4, 32]
     for row in env["rows"]:
-        for key in ("exact_steps_per_s", "exact_one_device_steps_per_s", "minimal_jax_steps_per_s",
-                    "minimal_numpy_steps_per_s", "exact_over_numpy"):
+        for key in ("exact_steps_per_s", "exact_one_device_steps_per_s", "batch_one_device_steps_per_s",
+                    "vmap_over_batch", "minimal_jax_steps_per_s", "minimal_numpy_steps_per_s", "exact_over_numpy"):
             assert math.isfinite(row[key]) and row[key] > 0, (row["num_envs"], key)
         assert row["devices"] == env["num_devices"] >= 1  # 4 and 32 envs split evenly
     assert env["cpu_count"] >= 1 and env["jax_version"]

@@ -172,9 +172,10 @@ def throughput_tables(data: dict) -> str:
     note = data["throughput"]["env"].get("note")
     parts = [f"Env throughput: {note}."] if note else []
     parts += [_markdown(
-        ["envs", "devices", "exact env steps/s", "exact, 1 device", "minimal JAX", "minimal NumPy", "exact / NumPy", "compile s"],
+        ["envs", "devices", "exact env steps/s", "exact, 1 device", "vmap / batch", "minimal JAX", "minimal NumPy",
+         "exact / NumPy", "compile s"],
         [[str(r["num_envs"]), str(r.get("devices", 1)), _fmt(r["exact_steps_per_s"]),
-          _fmt(r.get("exact_one_device_steps_per_s")), _fmt(r["minimal_jax_steps_per_s"]),
+          _fmt(r.get("exact_one_device_steps_per_s")), _fmt(r.get("vmap_over_batch"), 2, "x"), _fmt(r["minimal_jax_steps_per_s"]),
           _fmt(r["minimal_numpy_steps_per_s"]), _fmt(r["exact_over_numpy"], 2, "x"),
           _fmt(r.get("exact_compile_s"), 2)] for r in env_rows])]
     train_rows = data["throughput"]["train"].get("rows", [])
