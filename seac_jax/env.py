@@ -41,7 +41,7 @@ from flax import struct
 # callers import the physics entry points from seac_jax.env.
 from seac_jax.env_params import EnvParams
 from seac_jax.physics import StepOutcome, integrate_batch, simulate_action, simulate_step, simulate_step_batch  # noqa: F401
-from seac_jax.physics.batched import over_flagged, put_rows, take_rows
+from seac_jax.physics.batched import broadcast_unbatched, over_flagged, plain_vmap_rule, put_rows, take_rows
 
 
 @struct.dataclass
@@ -274,22 +274,17 @@ def auto_reset_step(env: PointMassEnv, state: State, action: jax.Array) -> State
     """
 
     # A custom_vmap may not close over batched values: the env's constants are an argument.
-    @jax.custom_batching.custom_vmap
-    def step(params, state, action):
+    def one_env(params, state, action):
         return _auto_reset_one(_with_params(env, params), state, action)
+
+    step = jax.custom_batching.custom_vmap(one_env)
 
     @step.def_vmap
     def _batched(axis_size, in_batched, params, state, action):
-        if any(jax.tree.leaves(in_batched[0])):
-            params_axes = jax.tree.map(lambda b: 0 if b else None, in_batched[0])
-            axes = [jax.tree.map(lambda b: 0 if b else None, b) for b in in_batched[1:]]
-            out = jax.vmap(lambda p, s, a: _auto_reset_one(_with_params(env, p), s, a),
-                           in_axes=(params_axes, *axes), axis_size=axis_size)(params, state, action)
-        else:
-            state, action = jax.tree.map(
-                lambda x, b: x if b else jnp.broadcast_to(x, (axis_size, *jnp.shape(x))),
-                (state, action), (in_batched[1], in_batched[2]))
-            out = auto_reset_batch(env, state, action)
+        if any(jax.tree.leaves(in_batched[0])):  # per-env constants: the generic path
+            return plain_vmap_rule(one_env, axis_size, in_batched, params, state, action)
+        state, action = broadcast_unbatched(axis_size, in_batched[1:], [state, action])
+        out = auto_reset_batch(env, state, action)
         return out, jax.tree.map(lambda _: True, out)
 
     return step(env.params, state, action)

@@ -1,4 +1,5 @@
-"""The phase loop for a batch of bodies, and the row gather/scatter helpers it is built on.
+"""The phase loop for a batch of bodies, the row gather/scatter helpers it is built on, and
+the helpers of the ``custom_vmap`` rules that route ``jax.vmap`` to batched code.
 
 XLA on CPU computes every branch for every element, so under a plain ``jax.vmap`` the
 exact event solve and the phases after the first would cost all bodies what only a few
@@ -30,6 +31,18 @@ def take_rows(tree, idx):
 def put_rows(tree, idx, values):
     """Every leaf with rows ``idx`` set from ``values``; writes to an out-of-range index are dropped."""
     return jax.tree.map(lambda a, v: a.at[idx].set(v, mode="drop"), tree, values)
+
+
+def broadcast_unbatched(axis_size: int, in_batched, args):
+    """``args`` with every leaf a ``custom_vmap`` rule got unbatched given the batch axis too."""
+    return jax.tree.map(lambda x, b: x if b else jnp.broadcast_to(x, (axis_size, *jnp.shape(x))), args, in_batched)
+
+
+def plain_vmap_rule(fun, axis_size: int, in_batched, *args):
+    """A ``custom_vmap`` rule's fallback: ``jax.vmap(fun)`` over the batched leaves; all outputs batched."""
+    in_axes = tuple(jax.tree.map(lambda b: 0 if b else None, b) for b in in_batched)
+    out = jax.vmap(fun, in_axes=in_axes, axis_size=axis_size)(*args)
+    return out, jax.tree.map(lambda _: True, out)
 
 
 def over_flagged(flags, chunk: int, update, carry):

@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 
 from seac_jax.env_params import EnvParams
-from seac_jax.physics.batched import integrate_batch
+from seac_jax.physics.batched import broadcast_unbatched, integrate_batch, plain_vmap_rule
 from seac_jax.physics.discs import CRASH, GOAL, NO_EVENT
 from seac_jax.physics.phases import Piece, integrate
 
@@ -75,17 +75,6 @@ def _step_many(params: EnvParams, pos, vel, force, duration, goal, obstacle) -> 
     return jax.vmap(lambda o, d, g: _outcome(params, o, d, g))(out, duration, goal)
 
 
-def _as_batch(axis_size, in_batched, args):
-    """The per-body arguments with a leading batch axis each (unbatched ones broadcast)."""
-    return [a if b else jnp.broadcast_to(a, (axis_size, *jnp.shape(a))) for a, b in zip(args, in_batched)]
-
-
-def _plain_vmap(fun, axis_size, in_batched, params, args):
-    """``jax.vmap(fun)`` with per-row env constants: the generic path."""
-    params_axes = jax.tree.map(lambda b: 0 if b else None, in_batched[0])
-    return jax.vmap(fun, in_axes=(params_axes, *(0 if b else None for b in in_batched[1:])), axis_size=axis_size)(params, *args)
-
-
 @jax.custom_batching.custom_vmap
 def simulate_step(params: EnvParams, pos, vel, force, duration, goal, obstacle) -> StepOutcome:
     """One control step with the swept crash test (and goal test) applied.
@@ -99,10 +88,9 @@ def simulate_step(params: EnvParams, pos, vel, force, duration, goal, obstacle) 
 
 @simulate_step.def_vmap
 def _simulate_step_vmap(axis_size, in_batched, params, *args):
-    if any(jax.tree.leaves(in_batched[0])):
-        out = _plain_vmap(_step_one, axis_size, in_batched, params, args)
-    else:
-        out = simulate_step_batch(params, *_as_batch(axis_size, in_batched[1:], args))
+    if any(jax.tree.leaves(in_batched[0])):  # per-row env constants: the generic path
+        return plain_vmap_rule(_step_one, axis_size, in_batched, params, *args)
+    out = simulate_step_batch(params, *broadcast_unbatched(axis_size, in_batched[1:], list(args)))
     return out, jax.tree.map(lambda _: True, out)
 
 
@@ -118,9 +106,8 @@ def simulate_step_batch(params: EnvParams, pos, vel, force, duration, goal, obst
 @simulate_step_batch.def_vmap
 def _simulate_step_batch_vmap(axis_size, in_batched, params, *args):
     if any(jax.tree.leaves(in_batched[0])):
-        out = _plain_vmap(_step_many, axis_size, in_batched, params, args)
-        return out, jax.tree.map(lambda _: True, out)
-    args = _as_batch(axis_size, in_batched[1:], args)
+        return plain_vmap_rule(_step_many, axis_size, in_batched, params, *args)
+    args = broadcast_unbatched(axis_size, in_batched[1:], list(args))
     rows = args[0].shape[1]
     flat = [a.reshape(axis_size * rows, *a.shape[2:]) for a in args]
     out = jax.tree.map(lambda a: a.reshape(axis_size, rows, *a.shape[1:]), _step_many(params, *flat))
