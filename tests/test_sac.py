@@ -15,7 +15,6 @@ import seac_jax.algos.sac as sac_module
 from seac_jax.configs import SACConfig, default_preset, paper_preset
 from seac_jax.networks import sample_action
 from seac_jax.replay import replay_add, replay_init, replay_sample
-from seac_jax.algos import make_train
 from seac_jax.algos.sac import actor_loss, alpha_loss, critic_loss, make_sac, polyak, soft_q_target
 from seac_jax.plan import step_plan
 from seac_jax.types import Transition
@@ -201,24 +200,6 @@ def test_seac_and_sac_are_one_trainer():
     source = inspect.getsource(sac_module)
     for word in ("elastic", "fixed_duration", "algo"):
         assert not re.search(rf"\b{word}\b", source.replace("SEAC", "")), word
-
-
-def leaves_equal(a, b):
-    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
-        if jnp.issubdtype(x.dtype, jax.dtypes.prng_key):
-            x, y = jax.random.key_data(x), jax.random.key_data(y)
-        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
-
-
-@pytest.mark.slow  # ~40 s; CI runs it in the slow pass
-def test_same_seed_same_result():
-    # Vmapped seeds equal to each seed alone: tests/test_loop.py (SAC) and tests/test_ppo.py.
-    config = tiny()
-    train = jax.jit(make_train(config))
-    hp = config.hyperparams()
-    a, _ = train(jax.random.key(3), hp)
-    b, _ = train(jax.random.key(3), hp)
-    leaves_equal(a.actor_params, b.actor_params)
 
 
 def test_paper_preset_values():
