@@ -232,10 +232,9 @@ def test_static_friction_holds_body_at_rest(px, py, angle, fraction, duration):
 
 
 def test_simulate_action_jit_matches_eager():
-    # Eager mode runs every Newton step of every phase op by op (the two wall axes as a
-    # vmap, slower still eagerly): a few cases suffice.
-    cases = random_cases(seed=5, n=4)
-    for i in range(4):
+    # Eager mode runs every Newton step of every phase op by op: a few cases suffice.
+    cases = random_cases(seed=5, n=8)
+    for i in range(8):
         args = tuple(c[i] for c in cases)
         with jax.disable_jit():
             eager = simulate_action(P, *args)
