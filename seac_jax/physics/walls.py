@@ -92,8 +92,8 @@ def _axis_exit(ph: Phase, q_end, half, end: PointOnPhase, n):
 
 def leaves_world(ph: Phase, q_end, half, end: PointOnPhase):
     """Whether the path over (0, q_end] leaves [-half, half]^2 (``end`` is the point at q_end)."""
-    # Both axes in one vmapped copy of the code: half the program XLA compiles.
-    return jnp.any(jax.vmap(lambda n: _leaves_along(ph, q_end, half, end, n))(_axes()))
+    axes = _axes()
+    return _leaves_along(ph, q_end, half, end, axes[0]) | _leaves_along(ph, q_end, half, end, axes[1])
 
 
 def _leaves_along(ph: Phase, q_end, half, end: PointOnPhase, n):
@@ -169,8 +169,8 @@ class WallCut(NamedTuple):
 
 def cut_at_wall(ph: Phase, end: PhaseEnd, end_pt: PointOnPhase, half) -> WallCut:
     """End the phase at its first wall contact along either axis, if it has one."""
-    q_w, walls = jax.vmap(lambda n: _wall_contact(ph, end.q, half, n, end_pt))(_axes())
-    (q_wx, q_wy), (wall_x, wall_y) = q_w, walls
+    axes = _axes()
+    (q_wx, wall_x), (q_wy, wall_y) = (_wall_contact(ph, end.q, half, axes[i], end_pt) for i in (0, 1))
     q_wall = jnp.minimum(q_wx, q_wy)
     at_wall = q_wall < end.q
     q_cut = jnp.where(at_wall, q_wall, end.q)
