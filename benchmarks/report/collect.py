@@ -159,9 +159,10 @@ def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
     started = time.perf_counter()
     seeds = list(range(args.seeds))
     budget_s = args.budget_minutes * 60
+    few, many = _task_counts(args.tiny)
     settings = {"seeds": seeds, "budget_minutes": args.budget_minutes, "peer_budget_minutes": args.peer_budget_minutes,
                 "tiny": args.tiny, "tasks100_seed": TASKS_100_SEED, "tasks1000_seed": TASKS_1000_SEED,
-                "tasks_few": _task_counts(args.tiny)[0], "tasks_many": _task_counts(args.tiny)[1],
+                "tasks_few": few, "tasks_many": many,
                 "joules_per_flop": JOULES_PER_FLOP, "argv": sys.argv[1:]}
     partial = os.path.join(args.out, "partial.json")
     earlier = _load_partial(partial, settings) if getattr(args, "resume", False) else None
