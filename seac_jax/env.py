@@ -41,7 +41,7 @@ from flax import struct
 # callers import the physics entry points from seac_jax.env.
 from seac_jax.env_params import EnvParams
 from seac_jax.physics import StepOutcome, integrate_batch, simulate_action, simulate_step, simulate_step_batch  # noqa: F401
-from seac_jax.physics.batched import broadcast_unbatched, over_flagged, plain_vmap_rule, put_rows, take_rows
+from seac_jax.physics.batched import all_batched, broadcast_unbatched, over_flagged, plain_vmap_rule, put_rows, take_rows
 
 
 @struct.dataclass
@@ -284,8 +284,7 @@ def auto_reset_step(env: PointMassEnv, state: State, action: jax.Array) -> State
         if any(jax.tree.leaves(in_batched[0])):  # per-env constants: the generic path
             return plain_vmap_rule(one_env, axis_size, in_batched, params, state, action)
         state, action = broadcast_unbatched(axis_size, in_batched[1:], [state, action])
-        out = auto_reset_batch(env, state, action)
-        return out, jax.tree.map(lambda _: True, out)
+        return all_batched(auto_reset_batch(env, state, action))
 
     return step(env.params, state, action)
 

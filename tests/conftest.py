@@ -11,6 +11,7 @@ import shutil
 import tempfile
 
 import jax
+import pytest
 
 # One compilation cache for the whole session, in a fresh temporary directory (the
 # user's own cache is left alone): many tests build the same env and trainer programs,
@@ -40,8 +41,26 @@ def _count_cache_event(event, **_):
 jax.monitoring.register_event_listener(_count_cache_event)
 
 
-def pytest_terminal_summary(terminalreporter):
-    """One line: how many programs this process loaded from the session cache and compiled."""
-    requests, hits = _CACHE_EVENTS.values()
-    terminalreporter.write_line(f"compilation cache (this process): {hits} programs loaded, {requests - hits} compiled")
+def pytest_sessionfinish(session):
+    """Under pytest-xdist, a worker hands its cache counts to the controller."""
+    if hasattr(session.config, "workeroutput"):
+        session.config.workeroutput["compilation_cache"] = list(_CACHE_EVENTS.values())
 
+
+_WORKER_COUNTS: list[list[int]] = []
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node, error):
+    """pytest-xdist's controller collects each worker's cache counts."""
+    counts = getattr(node, "workeroutput", {}).get("compilation_cache")
+    if counts is not None:
+        _WORKER_COUNTS.append(counts)
+
+
+def pytest_terminal_summary(terminalreporter):
+    """One line: how many programs the test processes loaded from the session cache and compiled."""
+    counts = _WORKER_COUNTS or [list(_CACHE_EVENTS.values())]
+    requests, hits = (sum(c[i] for c in counts) for i in range(2))
+    where = f"{len(_WORKER_COUNTS)} workers" if _WORKER_COUNTS else "this process"
+    terminalreporter.write_line(f"compilation cache ({where}): {hits} programs loaded, {requests - hits} compiled")

@@ -38,11 +38,15 @@ def broadcast_unbatched(axis_size: int, in_batched, args):
     return jax.tree.map(lambda x, b: x if b else jnp.broadcast_to(x, (axis_size, *jnp.shape(x))), args, in_batched)
 
 
+def all_batched(out):
+    """A ``custom_vmap`` rule's return value: ``out`` with every leaf batched."""
+    return out, jax.tree.map(lambda _: True, out)
+
+
 def plain_vmap_rule(fun, axis_size: int, in_batched, *args):
     """A ``custom_vmap`` rule's fallback: ``jax.vmap(fun)`` over the batched leaves; all outputs batched."""
     in_axes = tuple(jax.tree.map(lambda b: 0 if b else None, b) for b in in_batched)
-    out = jax.vmap(fun, in_axes=in_axes, axis_size=axis_size)(*args)
-    return out, jax.tree.map(lambda _: True, out)
+    return all_batched(jax.vmap(fun, in_axes=in_axes, axis_size=axis_size)(*args))
 
 
 def over_flagged(flags, chunk: int, update, carry):

@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 
 from seac_jax.env_params import EnvParams
-from seac_jax.physics.batched import broadcast_unbatched, integrate_batch, plain_vmap_rule
+from seac_jax.physics.batched import all_batched, broadcast_unbatched, integrate_batch, plain_vmap_rule
 from seac_jax.physics.discs import CRASH, GOAL, NO_EVENT
 from seac_jax.physics.phases import Piece, integrate
 
@@ -90,8 +90,7 @@ def simulate_step(params: EnvParams, pos, vel, force, duration, goal, obstacle) 
 def _simulate_step_vmap(axis_size, in_batched, params, *args):
     if any(jax.tree.leaves(in_batched[0])):  # per-row env constants: the generic path
         return plain_vmap_rule(_step_one, axis_size, in_batched, params, *args)
-    out = simulate_step_batch(params, *broadcast_unbatched(axis_size, in_batched[1:], list(args)))
-    return out, jax.tree.map(lambda _: True, out)
+    return all_batched(simulate_step_batch(params, *broadcast_unbatched(axis_size, in_batched[1:], list(args))))
 
 
 @jax.custom_batching.custom_vmap
@@ -110,5 +109,4 @@ def _simulate_step_batch_vmap(axis_size, in_batched, params, *args):
     args = broadcast_unbatched(axis_size, in_batched[1:], list(args))
     rows = args[0].shape[1]
     flat = [a.reshape(axis_size * rows, *a.shape[2:]) for a in args]
-    out = jax.tree.map(lambda a: a.reshape(axis_size, rows, *a.shape[1:]), _step_many(params, *flat))
-    return out, jax.tree.map(lambda _: True, out)
+    return all_batched(jax.tree.map(lambda a: a.reshape(axis_size, rows, *a.shape[1:]), _step_many(params, *flat)))
