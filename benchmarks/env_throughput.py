@@ -7,7 +7,7 @@ Runs a simple goal-seeking policy (so that tasks finish and auto-reset happens) 
   ``jax.vmap(auto_reset_step)``: the exact phase physics, swept crash test and fresh
   random tasks (spawn rules) for the envs that finished. Under ``vmap`` it runs
   ``auto_reset_batch``, which is also timed by itself on one device (``batch_one_device``):
-  ``vmap_over_batch`` is the ratio of the two on one device.
+  ``vmap_over_batch`` is the ratio of the two on one device, timed in turns, call by call.
 * ``minimal_jax``: the task with one explicit Euler step per action (friction, speed
   limit, walls, end-point crash and goal tests, reward, observation, time limit, fresh
   uniform tasks), no event solving: what exact physics costs is the gap.
@@ -44,19 +44,25 @@ def goal_seeking(obs: jax.Array) -> jax.Array:
     return jnp.concatenate([jnp.full((1,), -0.6, obs.dtype), jnp.clip(3.0 * to_goal, -1.0, 1.0)])
 
 
-def time_scan(run, state, steps_per_call: int, num_envs: int, min_seconds: float):
-    """Compile, then time repeated calls until min_seconds; returns (steps/s, compile s)."""
-    t0 = time.perf_counter()
-    state = jax.block_until_ready(run(state))
-    compile_s = time.perf_counter() - t0
-    calls, t0 = 0, time.perf_counter()
-    while True:
-        state = jax.block_until_ready(run(state))
-        calls += 1
-        elapsed = time.perf_counter() - t0
-        if elapsed >= min_seconds:
-            break
-    return calls * steps_per_call * num_envs / elapsed, compile_s
+def time_runs(runs, steps_per_call: int, num_envs: int, min_seconds: float):
+    """Compile each (run, state), then call them in turn until each has run min_seconds.
+
+    Returns (steps/s of each, compile s of each). Taking turns call by call, several runs
+    see the same machine, so a drift of its speed moves them alike and their ratio holds.
+    """
+    states, compile_s = [], []
+    for run, state in runs:
+        t0 = time.perf_counter()
+        states.append(jax.block_until_ready(run(state)))
+        compile_s.append(time.perf_counter() - t0)
+    spent, calls = [0.0] * len(runs), [0] * len(runs)
+    while min(spent) < min_seconds:
+        for i, (run, _) in enumerate(runs):
+            t0 = time.perf_counter()
+            states[i] = jax.block_until_ready(run(states[i]))
+            spent[i] += time.perf_counter() - t0
+            calls[i] += 1
+    return [c * steps_per_call * num_envs / t for c, t in zip(calls, spent)], compile_s
 
 
 def exact_env_runner(num_envs: int, steps: int, params: EnvParams, num_devices: int = 1, batched_call: bool = False):
@@ -222,17 +228,17 @@ def main(argv=None) -> dict:
           f"{'minimal NumPy M/s':>18} {'exact/NumPy':>12}")
     for n in args.sizes:
         used = devices if n % devices == 0 else 1
-        run, state = exact_env_runner(n, args.steps, params, used)
-        exact, exact_compile = time_scan(run, state, args.steps, n, args.min_seconds)
+        # jax.vmap(auto_reset_step) and auto_reset_batch on one device, timed in turns.
+        (exact_one, batch_one), (exact_compile, _) = time_runs(
+            [exact_env_runner(n, args.steps, params, 1), exact_env_runner(n, args.steps, params, 1, batched_call=True)],
+            args.steps, n, args.min_seconds,
+        )
+        exact = exact_one
         if used > 1:
-            run, state = exact_env_runner(n, args.steps, params, 1)
-            exact_one, _ = time_scan(run, state, args.steps, n, args.min_seconds)
-        else:
-            exact_one = exact
-        run, state = exact_env_runner(n, args.steps, params, 1, batched_call=True)
-        batch_one, _ = time_scan(run, state, args.steps, n, args.min_seconds)
+            run, state = exact_env_runner(n, args.steps, params, used)
+            (exact,), (exact_compile,) = time_runs([(run, state)], args.steps, n, args.min_seconds)
         run, state = minimal_jax_runner(n, args.steps, used)
-        minimal, _ = time_scan(run, state, args.steps, n, args.min_seconds)
+        (minimal,), _ = time_runs([(run, state)], args.steps, n, args.min_seconds)
         numpy_rate = minimal_numpy_steps_per_s(n, args.min_seconds)
         rows.append(
             dict(
