@@ -23,6 +23,11 @@ from seac_jax.env import EnvParams, PointMassEnv
 from seac_jax.algos.sac import make_sac
 
 
+def run_name(kind: str, elastic: bool) -> str:
+    """The report's name of a Brax run: brax_{sac,ppo}_{5hz,elastic}."""
+    return f"brax_{kind}_{'elastic' if elastic else '5hz'}"
+
+
 class _Budget(Exception):
     """Raised from Brax's progress callback to stop a run at its wall-clock budget."""
 
@@ -36,7 +41,7 @@ def _brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | No
 
     params = EnvParams(substeps=4) if small else EnvParams()
     env = PointMassEnv(params, fixed_duration=None if elastic else FIXED_RATE_DURATION)
-    name = f"brax_{kind}_{'elastic' if elastic else '5hz'}"
+    name = run_name(kind, elastic)
     if kind == "sac":
         cfg = default_preset("seac" if elastic else "sac")
         num_envs = 16 if small else cfg.num_envs
@@ -117,16 +122,20 @@ def _brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | No
 
 # Evaluations per full run: SAC every ~100 k env steps (as ours), PPO every ~200 k (ours: 2 M).
 NUM_EVALS = {"sac": 60, "ppo": 200}
+# (trainer, elastic) of every Brax run; a tiny run (a smoke test) runs each trainer once,
+# on one env each: the four runs differ only in the env's fixed_duration.
+VARIANTS = (("sac", False), ("sac", True), ("ppo", False), ("ppo", True))
+TINY_VARIANTS = (("sac", True), ("ppo", False))
 
 
 def brax_trainers(budget_s: float, progress=None, tiny: bool = False, num_timesteps: int | None = None) -> dict[str, dict]:
-    """Brax's sac.train and ppo.train on PointMassEnv, 5 Hz and elastic, each capped at budget_s."""
+    """Brax's sac.train and ppo.train on PointMassEnv, 5 Hz and elastic (``TINY_VARIANTS`` with
+    ``tiny``), each capped at budget_s."""
     out = {}
-    for kind in ("sac", "ppo"):
-        for elastic in (False, True):
-            num_evals = 3 if tiny else NUM_EVALS[kind]
-            run = _brax_run(kind, elastic, budget_s, num_timesteps, num_evals, progress, tiny)
-            out[run["name"]] = run
+    for kind, elastic in TINY_VARIANTS if tiny else VARIANTS:
+        num_evals = 3 if tiny else NUM_EVALS[kind]
+        run = _brax_run(kind, elastic, budget_s, num_timesteps, num_evals, progress, tiny)
+        out[run["name"]] = run
     return out
 
 

@@ -9,7 +9,7 @@ import re
 
 import pytest
 
-from benchmarks import report
+from benchmarks import peers, report
 from benchmarks.report import collect, labels, tables
 
 # The longest test of the suite (every trainer compiles once, the benchmarks run): run by
@@ -69,7 +69,7 @@ def test_every_table_entry_is_produced_and_finite(tiny_report):
     assert len(drawn) == 5, [len(t) for t in drawn]
     results, time_to_solve, peer_rows, env_rows, train_rows = drawn
     assert len(results) == 14 and all(len(r) == 5 for r in results)
-    assert len(time_to_solve) == 8 and len(peer_rows) == 5
+    assert len(time_to_solve) == 4 + len(peers.TINY_VARIANTS) and len(peer_rows) == len(peers.TINY_VARIANTS) + 1
     for table in drawn:
         for row in table:
             for cell in row:
@@ -85,21 +85,21 @@ def test_every_table_entry_is_produced_and_finite(tiny_report):
 def test_the_benchmarks_and_peers_write_complete_finite_rows(tiny_report):
     # The report's throughput stage runs the two benchmark scripts (the env one in a fresh
     # process, one JAX device per core) and its peers stage Brax's own SAC and PPO
-    # trainers on both envs through the Brax API.
+    # trainers (one env each, a tiny run) through the Brax API.
     data = json.loads((tiny_report / "report.json").read_text())
     env = data["throughput"]["env"]
-    assert [row["num_envs"] for row in env["rows"]] == [4, 32]
+    assert [row["num_envs"] for row in env["rows"]] == [32]
     for row in env["rows"]:
         for key in ("exact_steps_per_s", "exact_one_device_steps_per_s", "batch_one_device_steps_per_s",
                     "vmap_over_batch", "minimal_jax_steps_per_s", "minimal_numpy_steps_per_s", "exact_over_numpy"):
             assert math.isfinite(row[key]) and row[key] > 0, (row["num_envs"], key)
-        assert row["devices"] == env["num_devices"] >= 1  # 4 and 32 envs split evenly
+        assert row["devices"] == env["num_devices"] >= 1  # 32 envs split evenly
     assert env["cpu_count"] >= 1 and env["jax_version"]
     train = {row["algo"]: row for row in data["throughput"]["train"]["rows"]}
     assert train["sac"]["updates_per_s"] > 0 and math.isfinite(train["sac"]["flops_per_update"])
     assert train["sac"]["flops_per_update"] > 0 and 0 < train["sac"]["share_of_matmul_rate"]
     assert train["eppo"]["env_steps_per_s"] > 0
-    assert sorted(data["peers"]) == sorted(labels.PEER_ALGOS)
+    assert sorted(data["peers"]) == sorted(peers.run_name(*variant) for variant in peers.TINY_VARIANTS)
     for name, peer in data["peers"].items():
         assert all(math.isfinite(point["mean_return"]) for point in peer["curve"]), name
 

@@ -129,7 +129,7 @@ def run_throughput(tiny: bool) -> dict:
     """The env and training throughput benchmarks (written to their own files too)."""
     results = {}
     if tiny:
-        results["env"] = _env_throughput(["--sizes", "4", "32", "--steps", "5", "--min-seconds", "0.05"], None)
+        results["env"] = _env_throughput(["--sizes", "32", "--steps", "5", "--min-seconds", "0.05"], None)
         results["train"] = train_throughput.main(["--tiny", "--num-envs", "8", "--algos", "sac", "eppo",
                                                   "--presets", "default", "--out", os.devnull])
     else:
