@@ -342,11 +342,9 @@ def phase_end(ph: Phase, time_left) -> PhaseEnd:
     # onto the root.
     hits_limit = (a > k) & ~stopped & (s_end > ph.vmax)
     log_vmax = jnp.log(ph.vmax)
-    # The growing term alone reaches the limit no earlier (s >= s0 alpha e1): a start
-    # on the right of the root, and close to it wherever that term dominates.
-    dk_grow = jnp.where(a > k, a - k, 1.0)
-    sig_grow = jnp.log(jnp.maximum(ph.vmax / jnp.maximum(s0 * al, 1e-30), 1.0)) / dk_grow
-    sig_s = jnp.minimum(sigma, sig_grow)
+    # The steps start from sigma_end. (Starting from the closer sigma where the growing
+    # term alone reaches the limit, min(sigma_end, log(vmax / (s0 alpha)) / (a - k)),
+    # gave the same accuracy on tests/test_physics_motion.py's phases: |s - vmax| <= 3e-6.)
     def limit_newton(_, sig_s):
         _, s, e1, e2 = arc_time_speed(ph, sig_s)
         s = jnp.maximum(s, 1e-30)
