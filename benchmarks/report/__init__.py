@@ -34,7 +34,9 @@ def main(argv=None) -> int:
                         "its next evaluation (default 10: the default presets finish well inside it)")
     parser.add_argument("--peer-budget-minutes", type=float, default=4.0,
                         help="wall-clock cap per Brax trainer run (default 4)")
-    parser.add_argument("--tiny", action="store_true", help="a few thousand steps per algorithm (smoke test)")
+    parser.add_argument("--tiny", action="store_true",
+                        help="a few thousand steps per algorithm, Brax's two trainers on one env each, the env "
+                        "benchmark at 32 envs (smoke test)")
     parser.add_argument("--from-json", default=None, help="redraw a report from its report.json, no training")
     parser.add_argument("--resume", action="store_true",
                         help="go on from the stages a killed run left in --out/partial.json (same flags)")
