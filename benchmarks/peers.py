@@ -28,6 +28,11 @@ def run_name(kind: str, elastic: bool) -> str:
     return f"brax_{kind}_{'elastic' if elastic else '5hz'}"
 
 
+def our_algo(kind: str, elastic: bool) -> str:
+    """Our algorithm a Brax run is set beside (and whose default preset it takes)."""
+    return {("sac", False): "sac", ("sac", True): "seac", ("ppo", False): "ppo", ("ppo", True): "eppo"}[kind, elastic]
+
+
 class _Budget(Exception):
     """Raised from Brax's progress callback to stop a run at its wall-clock budget."""
 
@@ -43,7 +48,7 @@ def _brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | No
     env = PointMassEnv(params, fixed_duration=None if elastic else FIXED_RATE_DURATION)
     name = run_name(kind, elastic)
     if kind == "sac":
-        cfg = default_preset("seac" if elastic else "sac")
+        cfg = default_preset(our_algo(kind, elastic))
         num_envs = 16 if small else cfg.num_envs
         kwargs = dict(
             num_timesteps=num_timesteps or cfg.total_steps, episode_length=500, num_envs=num_envs,
@@ -57,7 +62,7 @@ def _brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | No
         trainer = sac.train
         updates_per_env_step = kwargs["grad_updates_per_step"] / num_envs
     else:
-        cfg = default_preset("eppo" if elastic else "ppo")
+        cfg = default_preset(our_algo(kind, elastic))
         num_envs = 16 if small else cfg.num_envs
         unroll = 4 if small else cfg.unroll_length
         minibatches = 2 if small else cfg.minibatches

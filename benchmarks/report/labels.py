@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from benchmarks import peers
+
 ALGOS = ("seac", "sac", "eppo", "ppo")
 LABELS = {"seac": "SEAC", "sac": "SAC (5 Hz)", "eppo": "elastic PPO", "ppo": "PPO (5 Hz)"}
 SUCCESS_LEVELS = (0.9, 0.95)
-# Each Brax trainer run (benchmarks.peers) and the algorithm of ours it is set beside.
-PEER_ALGOS = {"brax_sac_5hz": "sac", "brax_sac_elastic": "seac", "brax_ppo_5hz": "ppo", "brax_ppo_elastic": "eppo"}
+# Each Brax trainer run of a full report and the algorithm of ours it is set beside.
+PEER_ALGOS = {peers.run_name(*variant): peers.our_algo(*variant) for variant in peers.VARIANTS}
 # Fresh tasks every algorithm and seed meets: a few (the paper's 100, for Figure 5) and many.
 TASKS_FEW, TASKS_MANY = 100, 1000
 
