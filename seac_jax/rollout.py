@@ -11,6 +11,7 @@ import jax.numpy as jnp
 from brax.envs.base import State
 
 from seac_jax.env import PointMassEnv, auto_reset_batch
+from seac_jax.trace_cache import trace_cache
 from seac_jax.types import Transition
 
 
@@ -19,10 +20,9 @@ def reset_batch(env: PointMassEnv, key: jax.Array, num_envs: int) -> State:
     return jax.vmap(env.reset)(jax.random.split(key, num_envs))
 
 
-# jit as a trace cache: a trainer's warm-up and its training chunk step the same env at the
-# same shapes, so the second program reuses the first's trace of the env (~2.5 s). Nested
-# in the caller's program, it computes bit for bit what it computed unjitted.
-@functools.partial(jax.jit, static_argnums=0)
+# A trainer's warm-up and its training chunk step the same env at the same shapes: the
+# second program reuses the first's trace of the env.
+@functools.partial(trace_cache, static_argnums=0)
 def env_step_batch(env: PointMassEnv, states: State, actions: jax.Array) -> tuple[State, Transition]:
     """Step every env with auto-reset and return the transitions it produced."""
     # While training, up to half of the envs finish in a step (SEAC tasks take ~2 steps);

@@ -13,6 +13,7 @@ from seac_jax.configs import FIXED_RATE_DURATION, Config, spec
 from seac_jax.env import EnvParams, PointMassEnv
 from seac_jax.networks import GaussianPolicy
 from seac_jax.rollout import EvalMetrics, run_episodes
+from seac_jax.trace_cache import trace_cache
 
 State = Any
 Hyperparams = Any
@@ -46,7 +47,7 @@ def run_iterations(iteration, state: State, hp: Hyperparams, iterations: jax.Arr
     """``iterations`` (traced) applications of ``iteration``; the metrics' means over them."""
     # Under jit the loop body reuses the trace eval_shape makes for the metrics' shapes
     # (tracing the iteration, env included, twice doubled the chunk's tracing time).
-    iteration = jax.jit(iteration)
+    iteration = trace_cache(iteration)
     zeros = jax.tree.map(lambda m: jnp.zeros(m.shape, m.dtype), jax.eval_shape(lambda: iteration(state, hp)[1]))
 
     def body(_, carry):

@@ -13,6 +13,7 @@ import jax.numpy as jnp
 
 from seac_jax.env_params import EnvParams
 from seac_jax.physics.phases import Piece, integrate, phase_core, phase_finish, start_piece, still_running
+from seac_jax.trace_cache import trace_cache
 
 
 # integrate_batch gathers 1/_CHUNK_DIVISOR of the batch at a time for the rare work
@@ -21,6 +22,12 @@ from seac_jax.physics.phases import Piece, integrate, phase_core, phase_finish, 
 _CHUNK_DIVISOR = 16
 # Below this batch size integrate_batch is plain vmap (compile time over speed).
 _SMALL_BATCH = 128
+
+# Traced once, batched once per size that vmaps them (the batch, the gathered chunks).
+_phase_core = trace_cache(phase_core, static_argnames="with_events")
+_phase_finish = trace_cache(phase_finish, static_argnames=("with_events", "exact"))
+_integrate = trace_cache(integrate, static_argnames="with_events")
+_start_piece = trace_cache(start_piece)
 
 
 def take_rows(tree, idx):
@@ -68,9 +75,9 @@ def over_flagged(flags, chunk: int, update, carry):
 def _phase_batch(params: EnvParams, piece: Piece, force, duration, goal, obstacle, with_events: bool) -> Piece:
     """``jax.vmap(phase)``: the fast path for all rows, the exact event solve only where needed."""
     n = force.shape[0]
-    core = jax.vmap(lambda p, f, d, g, o: phase_core(params, p, f, d, g, o, with_events))(piece, force, duration, goal, obstacle)
-    fast = jax.vmap(lambda p, c, g, o: phase_finish(params, p, c, g, o, with_events, exact=False))(piece, core, goal, obstacle)
-    exact_fn = jax.vmap(lambda p, c, g, o: phase_finish(params, p, c, g, o, with_events, exact=True))
+    core = jax.vmap(lambda p, f, d, g, o: _phase_core(params, p, f, d, g, o, with_events))(piece, force, duration, goal, obstacle)
+    fast = jax.vmap(lambda p, c, g, o: _phase_finish(params, p, c, g, o, with_events, exact=False))(piece, core, goal, obstacle)
+    exact_fn = jax.vmap(lambda p, c, g, o: _phase_finish(params, p, c, g, o, with_events, exact=True))
 
     def exact_rows(out, idx):
         return put_rows(out, idx, exact_fn(take_rows(piece, idx), take_rows(core, idx), take_rows(goal, idx), take_rows(obstacle, idx)))
@@ -91,9 +98,9 @@ def integrate_batch(params: EnvParams, pos, vel, force, duration, goal, obstacle
     n = pos.shape[0]
     if n < _SMALL_BATCH:
         # Few bodies: one copy of the phase code compiles ~5 s faster (tests, small runs).
-        return jax.vmap(lambda p, v, f, d, g, o: integrate(params, p, v, f, d, g, o, with_events))(pos, vel, force, duration, goal, obstacle)
+        return jax.vmap(lambda p, v, f, d, g, o: _integrate(params, p, v, f, d, g, o, with_events=with_events))(pos, vel, force, duration, goal, obstacle)
     m = max(1, n // _CHUNK_DIVISOR)
-    piece = jax.vmap(start_piece)(pos, vel, duration)
+    piece = jax.vmap(_start_piece)(pos, vel, duration)
     piece = _phase_batch(params, piece, force, duration, goal, obstacle, with_events)
 
     def phase_rows(piece, idx):

@@ -26,6 +26,7 @@ import jax.numpy as jnp
 from seac_jax.env_params import EnvParams
 from seac_jax.physics import motion
 from seac_jax.physics.motion import Phase, PointOnPhase
+from seac_jax.trace_cache import trace_cache
 
 
 # Event codes inside one control step.
@@ -93,6 +94,7 @@ def _pick(flag, new, old):
     return jax.tree.map(lambda x, y: jnp.where(flag, x, y), new, old)
 
 
+@trace_cache
 def _at_time(ph: Phase, t):
     """(q, point) at time t since the phase began."""
     q = motion.param_at_time(ph, t)

@@ -28,6 +28,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from seac_jax.trace_cache import trace_cache
+
 LINE, ARC, SAT = 0, 1, 2
 
 # Below this speed (m/s) the body is at rest; below this force (N) there is none.
@@ -169,6 +171,7 @@ def _arc(ph: Phase, sigma):
     return xg, xe, vg, ve, t, s
 
 
+@trace_cache
 def arc_time_speed(ph: Phase, sigma):
     """ARC time and speed at sigma, and the two decays e1, e2 (the part the root solvers need)."""
     a, k, s0, al, be = ph.a, ph.k, ph.s0, ph.alpha, ph.beta
@@ -198,6 +201,7 @@ def _line(ph: Phase, tau):
     return 0.5 * acc * tr * tr + ph.vmax * (tau - tr), acc * tr
 
 
+@trace_cache
 def point_on(ph: Phase, q) -> PointOnPhase:
     """The body's state at parameter q of phase ph."""
     axg, axe, avg, ave, at, a_s = _arc(ph, jnp.where(ph.kind == ARC, q, 0.0))
@@ -267,6 +271,7 @@ def _time_to_stop(ph: Phase, e1=1.0, e2=1.0):
     return ph.s0 * (jnp.where((al > 0.0) & (a < k), al * e1 / dk_minus, 0.0) + ph.beta * e2 / (k + a))
 
 
+@trace_cache
 def _arc_sigma(ph: Phase, time_left):
     """ARC parameter sigma at which ``time_left`` has passed (SIGMA_REST once at rest), whether it stopped, and when it stops."""
     a, k, s0, al, be = ph.a, ph.k, ph.s0, ph.alpha, ph.beta

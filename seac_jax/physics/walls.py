@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 
 from seac_jax.physics.motion import ARC, NO_FORCE, REST_SPEED, SAT, Phase, PhaseEnd, PointOnPhase, point_on
+from seac_jax.trace_cache import trace_cache
 
 # Round-off margin (m) before a position counts as beyond a wall.
 WALL_MARGIN = 1e-6
@@ -73,6 +74,7 @@ def _axes():
     return jnp.asarray(_AXES, jnp.float32)
 
 
+@trace_cache
 def _axis_exit(ph: Phase, q_end, half, end: PointOnPhase, n):
     """Where the path along axis n turns and ends, and whether either point is beyond a wall.
 
@@ -113,6 +115,7 @@ def wall_contact(ph: Phase, q_end, half, axis: int, end: PointOnPhase):
     return _wall_contact(ph, q_end, half, _axes()[axis], end)
 
 
+@trace_cache
 def _wall_contact(ph: Phase, q_end, half, n, end: PointOnPhase):
     """``wall_contact`` along the unit axis n."""
     q_turn, x_turn, x_end, out_turn, out_end = _axis_exit(ph, q_end, half, end, n)
