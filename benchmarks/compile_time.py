@@ -6,8 +6,7 @@ Each algorithm is measured in a fresh subprocess (so nothing is cached in memory
 ``cold`` with an empty persistent compilation cache and ``warm`` with the cache the cold
 run filled. A program's time is ``lower`` (tracing to StableHLO) plus ``compile`` (XLA);
 ``hlo_kb`` is the size of the optimised HLO text. The programs are those ``loop.train``
-runs: init, a training chunk (the warm-up is its first iterations) and the evaluation
-(periodic and final alike).
+runs: init, warm-up, a training chunk and the evaluation (periodic and final alike).
 ``first_eval_s`` is what a user waits: ``loop.train`` from its call until its first
 evaluation is known (every program compiled, one chunk trained, one evaluation run), in a
 fresh interpreter with its own cache, cold then warm. (A metrics line's ``wall_time`` is
@@ -26,9 +25,8 @@ import time
 from benchmarks.results_io import write_result
 
 ALGOS = ("seac", "sac", "ppo", "eppo")
-# The programs loop.train compiles (the warm-up is the chunk program's first iterations; the
-# final evaluation runs the periodic one in batches).
-PROGRAMS = ("init", "chunk", "evaluate")
+# The programs loop.train compiles (the final evaluation runs the periodic one in batches).
+PROGRAMS = ("init", "warmup", "chunk", "evaluate")
 
 
 def measure_in_process(algo: str, cache_dir: str) -> dict:
@@ -46,9 +44,11 @@ def measure_in_process(algo: str, cache_dir: str) -> dict:
     programs = programs_for(config)
     hp = config.hyperparams()
     train_key, eval_key = run_keys(config.seed)
-    state = jax.eval_shape(programs.init, train_key, hp)
+    started = jax.eval_shape(programs.init, train_key, hp)
+    state = jax.eval_shape(programs.warmup, started)
     calls = {
         "init": (programs.init, (train_key, hp)),
+        "warmup": (programs.warmup, (started,)),
         "chunk": (programs.chunk, (state, hp, np.int32(1))),
         "evaluate": (programs.evaluate, (state, eval_key)),
     }

@@ -55,7 +55,7 @@ def measure(config, iterations: int, repeats: int) -> dict:
     algo = make_algorithm(config)
     programs = make_programs(algo, vmapped=False)
     hp = config.hyperparams()
-    state = programs.warmup(programs.init(jax.random.key(0), hp), hp)
+    state = programs.warmup(programs.init(jax.random.key(0), hp))
     chunk = lambda state, hp, n: programs.chunk(state, hp, np.int32(n))  # noqa: E731
     updates_before = int(state.updates)
     t0 = time.perf_counter()

@@ -164,7 +164,7 @@ def train(
             if resume:
                 report(f"no checkpoint to resume in {run_dir}; starting from the beginning")
             train_key, eval_key = run_keys(layout)
-            state = programs.warmup(programs.init(train_key, hp), hp)
+            state = programs.warmup(programs.init(train_key, hp))
             done, history = 0, []
     except BaseException:
         if checkpointer is not None:

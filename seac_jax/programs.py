@@ -26,20 +26,14 @@ class Programs(NamedTuple):
 
     init: Callable
     """(train keys, hp) -> fresh state."""
+    warmup: Callable
+    """state -> state after the warm-up (donates its input)."""
     chunk: Callable
     """(state, hp, iterations) -> (state, mean metrics); donates the state."""
     evaluate: Callable
     """(state, keys) -> per-task EvalMetrics."""
     split: Callable
     """eval keys -> (next eval keys, keys for this evaluation)."""
-    warmup_iterations: int
-    """Iterations of the warm-up, the first ones ``chunk`` runs (0: none)."""
-
-    def warmup(self, state, hp):
-        """The state after the warm-up, run by the chunk program (donates ``state``)."""
-        if not self.warmup_iterations:
-            return state
-        return self.chunk(state, hp, np.int32(self.warmup_iterations))[0]
 
 
 def _split_pair(key):
@@ -59,10 +53,10 @@ def make_programs(trainer: Trainer, vmapped: bool) -> Programs:
     over = (lambda f, **kw: jax.vmap(f, **kw)) if vmapped else (lambda f, **kw: f)
     return Programs(
         init=jax.jit(over(trainer.init, in_axes=(0, None))),
+        warmup=jax.jit(over(trainer.warmup), donate_argnums=0),
         chunk=jax.jit(over(trainer.train_iterations, in_axes=(0, None, None)), donate_argnums=0),
         evaluate=jax.jit(over(trainer.evaluate)),
         split=jax.jit(over(_split_pair)),
-        warmup_iterations=trainer.warmup_iterations,
     )
 
 
@@ -83,6 +77,6 @@ def state_shape(config: Config, seeds: int | Sequence[int]):
     hp = config.hyperparams()
 
     def payload(key):
-        return {"train_state": trainer.warmup(trainer.init(key, hp), hp), "eval_key": key}
+        return {"train_state": trainer.warmup(trainer.init(key, hp)), "eval_key": key}
 
     return jax.eval_shape(jax.vmap(payload) if not isinstance(seeds, int) else payload, train_key)

@@ -70,7 +70,7 @@ def tiny_state(algo):
     else:
         cfg = preset("default", algo, unroll_length=4, minibatches=2, **kw)
         trainer = make_ppo(cfg)
-    state = jax.jit(trainer.warmup)(jax.jit(trainer.init)(jax.random.key(5), cfg.hyperparams()), cfg.hyperparams())
+    state = jax.jit(trainer.warmup)(jax.jit(trainer.init)(jax.random.key(5), cfg.hyperparams()))
     state, _ = jax.jit(trainer.train_iterations)(state, cfg.hyperparams(), 3)
     return {"train_state": state, "eval_key": jax.random.key(9)}
 

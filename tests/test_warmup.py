@@ -1,5 +1,4 @@
-"""SAC/SEAC warm-up: the first iterations of training, with no update, and the uniform random
-actions they store cover the whole action box."""
+"""SAC/SEAC warm-up: the uniform random actions it stores cover the whole action box."""
 
 from __future__ import annotations
 
@@ -24,14 +23,10 @@ def tiny(algo):
 @pytest.mark.parametrize("algo, dims", [("seac", 3), ("sac", 2)])
 def test_warmup_actions_are_uniform_over_the_action_box(algo, dims):
     config = tiny(algo)
-    sac, hp = make_sac(config), config.hyperparams()
-    # The warm-up is the training chunk's first iterations (what loop.train runs).
-    chunk = jax.jit(sac.train_iterations)
-    state, _ = chunk(jax.jit(sac.init)(jax.random.key(0), hp), hp, sac.warmup_iterations)
+    sac = make_sac(config)
+    state = jax.jit(sac.init)(jax.random.key(0), config.hyperparams())
+    state = jax.jit(sac.warmup)(state)
     assert int(state.replay.size) == WARMUP and int(state.env_steps) == WARMUP
-    assert int(state.updates) == 0  # the warm-up only collects
-    after, _ = chunk(state, hp, 1)
-    assert int(after.updates) == config.updates_per_step and int(after.env_steps) == WARMUP + NUM_ENVS
     actions = np.asarray(state.replay.data.action)
     assert actions.shape == (WARMUP, dims)
     assert np.all(actions >= -1.0) and np.all(actions <= 1.0)

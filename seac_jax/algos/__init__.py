@@ -8,7 +8,7 @@ from collections.abc import Callable
 import jax
 
 from seac_jax.algos import ppo, sac
-from seac_jax.algos.trainer import Trainer, make_env, run_iterations
+from seac_jax.algos.trainer import Trainer, make_env
 from seac_jax.configs import ALGOS, REGISTRY, AlgoSpec, Config, spec
 from seac_jax.plan import step_plan
 
@@ -34,7 +34,6 @@ def make_train(config: Config) -> Callable[[jax.Array, object], tuple[object, ob
     iterations = step_plan(config).iterations
 
     def train(key: jax.Array, hp):
-        # One loop, the warm-up's iterations first (one copy of the iteration in the program).
-        return run_iterations(trainer.iteration, trainer.init(key, hp), hp, iterations, uncounted=trainer.warmup_iterations)
+        return trainer.train_iterations(trainer.warmup(trainer.init(key, hp)), hp, iterations)
 
     return train

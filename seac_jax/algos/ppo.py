@@ -151,6 +151,10 @@ def make_ppo(config: PPOConfig) -> Trainer:
             bad_update=jnp.full((), -1, jnp.int32),
         )
 
+    def warmup(state: PPOState) -> PPOState:
+        """PPO needs no warm-up: identity (kept so every trainer has the same shape)."""
+        return state
+
     def policy(state: PPOState, obs: jax.Array) -> jax.Array:
         """Deterministic actions for a batch of observations."""
         mean, _ = actor.apply(state.actor_params, norm(state.obs_stats, obs))
@@ -256,4 +260,4 @@ def make_ppo(config: PPOConfig) -> Trainer:
         )
         return new, jax.tree.map(jnp.mean, metrics)
 
-    return make_trainer(env, init, plan.warmup_iterations, iteration, policy, config.eval_episodes)
+    return make_trainer(env, init, warmup, iteration, policy, config.eval_episodes)

@@ -142,13 +142,15 @@ def make_sac(config: SACConfig) -> Trainer:
         mean, _ = actor.apply(state.actor_params, obs)
         return deterministic_action(mean)
 
-    def collect(state: SACState, random_actions: jax.Array) -> SACState:
-        """One vectorised env step with the current policy (uniform actions where ``random_actions``); store it."""
+    def collect(state: SACState, random_actions: bool) -> SACState:
+        """One vectorised env step with the current policy (or uniform actions); store it."""
         key, k_act = jax.random.split(state.key)
-        uniform = jax.random.uniform(k_act, (num_envs, action_dim), jnp.float32, -1.0, 1.0)
-        mean, log_std = actor.apply(state.actor_params, state.env_state.obs)
-        sampled, _ = jax.vmap(sample_action)(mean, log_std, jax.random.split(k_act, num_envs))
-        actions = jnp.where(random_actions, uniform, sampled)
+        obs = state.env_state.obs
+        if random_actions:
+            actions = jax.random.uniform(k_act, (num_envs, action_dim), jnp.float32, -1.0, 1.0)
+        else:
+            mean, log_std = actor.apply(state.actor_params, obs)
+            actions, _ = jax.vmap(sample_action)(mean, log_std, jax.random.split(k_act, num_envs))
         env_state, transition = env_step_batch(env, state.env_state, actions)
         return state.replace(
             replay=replay_add(state.replay, transition),
@@ -156,6 +158,10 @@ def make_sac(config: SACConfig) -> Trainer:
             key=key,
             env_steps=state.env_steps + num_envs,
         )
+
+    def warmup(state: SACState) -> SACState:
+        """Fill the buffer with uniform random actions over the whole action range."""
+        return jax.lax.fori_loop(0, plan.warmup_iterations, lambda _, s: collect(s, True), state)
 
     def update(state: SACState, hp: Hyperparams) -> tuple[SACState, UpdateMetrics]:
         """One gradient step of critic, actor and temperature, then the target update."""
@@ -215,19 +221,9 @@ def make_sac(config: SACConfig) -> Trainer:
         return new, metrics
 
     def iteration(state: SACState, hp: Hyperparams) -> tuple[SACState, UpdateMetrics]:
-        """Collect one vectorised step, then ``updates_per_step`` gradient updates; while the
-        warm-up lasts (the first ``warmup_steps`` transitions), uniform actions over the
-        whole action box and no update."""
-        warming_up = state.env_steps < plan.warmup_steps
-        state = collect(state, warming_up)
+        """Collect one vectorised step, then ``updates_per_step`` gradient updates."""
+        state = collect(state, False)
+        state, metrics = jax.lax.scan(lambda s, _: update(s, hp), state, None, config.updates_per_step)
+        return state, jax.tree.map(jnp.mean, metrics)
 
-        def learn(state):
-            state, metrics = jax.lax.scan(lambda s, _: update(s, hp), state, None, config.updates_per_step)
-            return state, jax.tree.map(jnp.mean, metrics)
-
-        def wait(state):
-            return state, UpdateMetrics(*(jnp.zeros((), jnp.float32) for _ in UpdateMetrics._fields))
-
-        return jax.lax.cond(warming_up, wait, learn, state)
-
-    return make_trainer(env, init, plan.warmup_iterations, iteration, policy, config.eval_episodes, update)
+    return make_trainer(env, init, warmup, iteration, policy, config.eval_episodes, update)

@@ -30,14 +30,10 @@ class Trainer(NamedTuple):
     env: PointMassEnv
     init: Callable[[jax.Array, Hyperparams], State]
     """Fresh networks, optimizers, buffers and tasks."""
-    warmup_iterations: int
-    """Iterations at the start of a run that only collect (SAC's uniform random actions,
-    no update; 0 for PPO). They are the first iterations of ``train_iterations``, so the
-    warm-up is no program of its own to compile."""
-    warmup: Callable[[State, Hyperparams], State]
-    """The warm-up: ``warmup_iterations`` iterations from a fresh state."""
+    warmup: Callable[[State], State]
+    """What comes before the first update (uniform random actions for SAC; none for PPO)."""
     iteration: Callable[[State, Hyperparams], tuple[State, Metrics]]
-    """Collect and learn once (only collect while the warm-up lasts)."""
+    """Collect and learn once."""
     train_iterations: Callable[[State, Hyperparams, jax.Array], tuple[State, Metrics]]
     evaluate: Callable[[State, jax.Array], EvalMetrics]
     """Deterministic episodes on ``eval_episodes`` fresh tasks."""
@@ -47,9 +43,8 @@ class Trainer(NamedTuple):
     """One gradient update alone, where the algorithm has one (SAC)."""
 
 
-def run_iterations(iteration, state: State, hp: Hyperparams, iterations: jax.Array, uncounted: int = 0) -> tuple[State, Metrics]:
-    """``uncounted + iterations`` (traced) applications of ``iteration``; the metrics' means
-    over the last ``iterations`` (the first ``uncounted``, a warm-up's, return zeros)."""
+def run_iterations(iteration, state: State, hp: Hyperparams, iterations: jax.Array) -> tuple[State, Metrics]:
+    """``iterations`` (traced) applications of ``iteration``; the metrics' means over them."""
     # Under jit the loop body reuses the trace eval_shape makes for the metrics' shapes
     # (tracing the iteration, env included, twice doubled the chunk's tracing time).
     iteration = trace_cache(iteration)
@@ -61,24 +56,21 @@ def run_iterations(iteration, state: State, hp: Hyperparams, iterations: jax.Arr
         return current, jax.tree.map(jnp.add, total, metrics)
 
     iterations = jnp.asarray(iterations, jnp.int32)
-    state, total = jax.lax.fori_loop(0, uncounted + iterations, body, (state, zeros))
+    state, total = jax.lax.fori_loop(0, iterations, body, (state, zeros))
     count = jnp.maximum(iterations, 1).astype(jnp.float32)
     return state, jax.tree.map(lambda t: t / count, total)
 
 
-def make_trainer(env: PointMassEnv, init, warmup_iterations: int, iteration, policy, eval_episodes: int, update=None) -> Trainer:
-    """A Trainer from an algorithm's own pieces (the chunk runner, warm-up and evaluation are shared)."""
+def make_trainer(env: PointMassEnv, init, warmup, iteration, policy, eval_episodes: int, update=None) -> Trainer:
+    """A Trainer from an algorithm's own pieces (the chunk runner and evaluation are shared)."""
 
     def train_iterations(state, hp, iterations):
         return run_iterations(iteration, state, hp, iterations)
 
-    def warmup(state, hp):
-        return train_iterations(state, hp, warmup_iterations)[0] if warmup_iterations else state
-
     def evaluate(state, key):
         return run_episodes(env, lambda obs: policy(state, obs), key, eval_episodes)
 
-    return Trainer(env, init, warmup_iterations, warmup, iteration, train_iterations, evaluate, policy, update)
+    return Trainer(env, init, warmup, iteration, train_iterations, evaluate, policy, update)
 
 
 def make_env(config: Config) -> PointMassEnv:
