@@ -27,6 +27,7 @@ def test_warmup_actions_are_uniform_over_the_action_box(algo, dims):
     state = jax.jit(sac.init)(jax.random.key(0), config.hyperparams())
     state = jax.jit(sac.warmup)(state)
     assert int(state.replay.size) == WARMUP and int(state.env_steps) == WARMUP
+    assert int(state.updates) == 0  # the warm-up only collects
     actions = np.asarray(state.replay.data.action)
     assert actions.shape == (WARMUP, dims)
     assert np.all(actions >= -1.0) and np.all(actions <= 1.0)
