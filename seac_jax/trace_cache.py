@@ -3,8 +3,9 @@ the programs that are jitted at the top.
 
 Nested in a jitted program, a jitted function is traced once per input shapes and
 dtypes, and under ``jax.vmap`` its jaxpr is batched once per batch size; every other call
-site reuses them instead of running its Python again. XLA inlines the calls, so the
-compiled program computes what the unjitted code computes, bit for bit. Tracing the
+site reuses them instead of running its Python again. XLA inlines the calls: the env's
+outputs and SEAC's and SAC's training stayed bit-identical, though XLA may round a
+program's other parts differently (PPO's weights moved by round-off). Tracing the
 env's physics under its several vmaps (the training batch, the gathered chunks, the
 evaluation batch) was most of the time to lower a trainer's programs (docs/physics.md).
 """
