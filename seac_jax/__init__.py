@@ -13,6 +13,10 @@ import os
 # seac_jax is imported before jax (as the CLI does). Python-side errors are unaffected.
 os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
 
+from seac_jax.quiet_imports import import_mjx_quietly  # noqa: E402
+
+import_mjx_quietly()  # before Brax is imported: a user sees only our own output
+
 from seac_jax.algos import ALGOS, make_algorithm, make_env, make_train  # noqa: E402
 from seac_jax.configs import PPOConfig, SACConfig, default_preset, paper_preset, preset
 from seac_jax.env import (

@@ -148,6 +148,13 @@ class PointMassEnv(Env):
         self.params = params
         self.fixed_duration = fixed_duration
 
+    def with_params(self, params: EnvParams) -> PointMassEnv:
+        """The same env with other constants, which may be traced (a sweep inside jit)."""
+        # The constructor's checks need concrete values, so the clone skips them.
+        clone = copy.copy(self)
+        clone.params = params
+        return clone
+
     @property
     def observation_size(self) -> int:
         """Length of the observation: 11 numbers."""
@@ -275,7 +282,7 @@ def auto_reset_step(env: PointMassEnv, state: State, action: jax.Array) -> State
 
     # A custom_vmap may not close over batched values: the env's constants are an argument.
     def one_env(params, state, action):
-        return _auto_reset_one(_with_params(env, params), state, action)
+        return _auto_reset_one(env.with_params(params), state, action)
 
     step = jax.custom_batching.custom_vmap(one_env)
 
@@ -287,13 +294,6 @@ def auto_reset_step(env: PointMassEnv, state: State, action: jax.Array) -> State
         return all_batched(auto_reset_batch(env, state, action))
 
     return step(env.params, state, action)
-
-
-def _with_params(env: PointMassEnv, params: EnvParams) -> PointMassEnv:
-    """The env with other (perhaps traced) constants: the constructor's checks need concrete ones."""
-    clone = copy.copy(env)
-    clone.params = params
-    return clone
 
 
 def _auto_reset_one(env: PointMassEnv, state: State, action: jax.Array) -> State:
