@@ -45,12 +45,12 @@ def measure_in_process(algo: str, cache_dir: str) -> dict:
     hp = config.hyperparams()
     train_key, eval_key = run_keys(config.seed)
     started = jax.eval_shape(programs.init, train_key, hp)
-    state = jax.eval_shape(programs.warmup, started)
+    state = jax.eval_shape(programs.warmup, started, hp)
     calls = {
         "init": (programs.init, (train_key, hp)),
-        "warmup": (programs.warmup, (started,)),
+        "warmup": (programs.warmup, (started, hp)),
         "chunk": (programs.chunk, (state, hp, np.int32(1))),
-        "evaluate": (programs.evaluate, (state, eval_key)),
+        "evaluate": (programs.evaluate, (state, eval_key, hp)),
     }
     out = {}
     for name, (fn, args) in calls.items():

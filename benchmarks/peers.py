@@ -171,7 +171,7 @@ def python_loop(seconds: float = 5.0, small: bool = False) -> dict:
                        critic_widths=(32,) if small else (256, 256))
     trainer = make_sac(cfg)
     hp = cfg.hyperparams()
-    sac_state = jax.jit(trainer.warmup)(jax.jit(trainer.init)(jax.random.key(1), hp))
+    sac_state = jax.jit(trainer.warmup)(jax.jit(trainer.init)(jax.random.key(1), hp), hp)
     update = jax.jit(trainer.update)
     sac_state, _ = update(sac_state, hp)
     jax.block_until_ready(sac_state)

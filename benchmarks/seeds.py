@@ -18,6 +18,7 @@ import numpy as np
 
 from seac_jax.configs import Config
 from seac_jax.loop import train
+from seac_jax.members import Members
 from seac_jax.plan import step_plan
 from seac_jax.programs import programs_for
 from seac_jax.rollout import EvalMetrics
@@ -71,6 +72,8 @@ def evaluate_seeds(runs: SeedRuns, key: jax.Array, episodes: int) -> EvalMetrics
     Runs the training's own evaluation program (compiled once per process), so as many
     episodes as the training evaluates compile nothing new.
     """
-    evaluate = programs_for(dataclasses.replace(runs.config, eval_episodes=episodes), vmapped=True).evaluate
+    config = dataclasses.replace(runs.config, eval_episodes=episodes)
+    members = Members.of(config, runs.seeds)
+    evaluate = programs_for(config, members).evaluate
     keys = jnp.broadcast_to(key, (len(runs.seeds), *key.shape))
-    return jax.tree.map(np.asarray, evaluate(runs.states, keys))
+    return jax.tree.map(np.asarray, evaluate(runs.states, keys, members.hyperparams(config)[0]))

@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from benchmarks.results_io import write_result
+from seac_jax.env_params import EnvParams
 from seac_jax.algos import make_algorithm, spec
 from seac_jax.configs import preset
 from seac_jax.plan import step_plan
@@ -27,7 +28,7 @@ from seac_jax.programs import make_programs
 
 def tiny_overrides(algo: str) -> dict:
     """Small networks and buffers for a smoke run of this benchmark."""
-    small = dict(actor_widths=(8,), critic_widths=(8,), substeps=2)
+    small = dict(actor_widths=(8,), critic_widths=(8,), env=EnvParams(substeps=2))
     if spec(algo).family == "sac":
         return small | dict(batch_size=8, buffer_size=64, warmup_steps=8, updates_per_step=2)
     return small | dict(unroll_length=4, minibatches=2)
@@ -55,7 +56,7 @@ def measure(config, iterations: int, repeats: int) -> dict:
     algo = make_algorithm(config)
     programs = make_programs(algo, vmapped=False)
     hp = config.hyperparams()
-    state = programs.warmup(programs.init(jax.random.key(0), hp))
+    state = programs.warmup(programs.init(jax.random.key(0), hp), hp)
     chunk = lambda state, hp, n: programs.chunk(state, hp, np.int32(n))  # noqa: E731
     updates_before = int(state.updates)
     t0 = time.perf_counter()

@@ -22,63 +22,22 @@ from typing import Any, Literal, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from seac_jax.checks import (
+    Check,
+    finite_float,
+    in_range,
+    non_negative_int,
+    optional,
+    positive_float,
+    positive_int,
+    widths,
+)
+from seac_jax.env_params import EnvParams
+
 # The paper's fixed-rate baselines run at 5 Hz.
 FIXED_RATE_DURATION = 0.2
 
 # --------------------------------------------------------------------------- field kinds
-
-Check = Callable[[Any], str | None]
-"""Returns what is allowed when a value is bad, else None."""
-
-
-def positive_int(value) -> str | None:
-    """A positive integer (not a bool)."""
-    ok = isinstance(value, int) and not isinstance(value, bool) and value > 0
-    return None if ok else "must be a positive integer"
-
-
-def non_negative_int(value) -> str | None:
-    """An integer >= 0 (not a bool)."""
-    ok = isinstance(value, int) and not isinstance(value, bool) and value >= 0
-    return None if ok else "must be an integer >= 0"
-
-
-def positive_float(value) -> str | None:
-    """A finite number > 0."""
-    ok = isinstance(value, (int, float)) and math.isfinite(value) and value > 0
-    return None if ok else "must be a finite number > 0"
-
-
-def finite_float(value) -> str | None:
-    """A finite number."""
-    ok = isinstance(value, (int, float)) and math.isfinite(value)
-    return None if ok else "must be a finite number"
-
-
-def in_range(low: float, high: float, *, high_open: bool = False, low_open: bool = False) -> Check:
-    """A finite number in [low, high] (either end may be open)."""
-    text = f"must be in {'(' if low_open else '['}{low}, {high}{')' if high_open else ']'}"
-
-    def check(value) -> str | None:
-        if not (isinstance(value, (int, float)) and math.isfinite(value)):
-            return text
-        above = value > low if low_open else value >= low
-        below = value < high if high_open else value <= high
-        return None if above and below else text
-
-    return check
-
-
-def optional(check: Check) -> Check:
-    """None, or a value that passes ``check``."""
-    return lambda value: None if value is None else (None if check(value) is None else f"{check(value)} or None")
-
-
-def widths(value) -> str | None:
-    """A non-empty tuple of positive integers."""
-    ok = len(value) > 0 and all(isinstance(w, int) and w > 0 for w in value)
-    return None if ok else "must be a non-empty list of positive integers"
-
 
 def static(default, check: Check | None = None):
     """A field that is part of the compiled program (a shape, a count, a switch)."""
@@ -88,6 +47,14 @@ def static(default, check: Check | None = None):
 def traced(default, check: Check | None = None, none_means: Callable[[Any], float] | None = None):
     """A field passed into the jitted code as data; ``none_means(config)`` replaces None."""
     return dataclasses.field(default=default, metadata={"traced": True, "check": check, "none_means": none_means})
+
+
+def _env_problem(env) -> str | None:
+    """EnvParams' own checks, the field named as env.<name>."""
+    if not isinstance(env, EnvParams):
+        return "must be a seac_jax.EnvParams"
+    issue = env.problem()
+    return None if issue is None else f"(env.{issue})"
 
 
 # --------------------------------------------------------------------------- configs
@@ -128,8 +95,9 @@ class CommonConfig:
     """Evaluate every this many transitions (rounded down to whole iterations, at least one)."""
     eval_episodes: int = static(1000, positive_int)
     """Fresh tasks per evaluation (deterministic actions, separate env batch and key)."""
-    substeps: int = static(5, positive_int)
-    """Most exactly solved phases per control step of the env (see EnvParams.substeps)."""
+    env: EnvParams = dataclasses.field(default_factory=EnvParams, metadata={"traced": True, "check": _env_problem})
+    """The task's constants (``seac_jax.env_params.EnvParams``; ``--env.mass 10``): its
+    numbers are traced, so they can be swept; max_steps, substeps and goal_on_path are static."""
 
     @property
     def elastic(self) -> bool:
@@ -152,8 +120,15 @@ class CommonConfig:
             value = getattr(self, f.name)
             if value is None:
                 value = f.metadata["none_means"](self)
-            values[f.name] = jnp.asarray(value, jnp.float32)
+            values[f.name] = jax.tree.map(lambda v: jnp.asarray(v, jnp.float32), value)
         return hyperparams_type(type(self))(**values)
+
+    def program_key(self) -> Config:
+        """This config with seed 0 and every traced value at its default: what the compiled
+        programs depend on (the rest enters them as data)."""
+        values = {f.name: f.default for f in traced_fields(type(self)) if f.name != "env"}
+        env = EnvParams(max_steps=self.env.max_steps, substeps=self.env.substeps, goal_on_path=self.env.goal_on_path)
+        return dataclasses.replace(self, seed=0, env=env, **values)
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field, its value and what is allowed."""
@@ -338,7 +313,8 @@ def traced_fields(cls) -> tuple[dataclasses.Field, ...]:
 @functools.cache
 def hyperparams_type(cls) -> type:
     """The NamedTuple (a pytree) holding a config class's traced fields."""
-    return NamedTuple(cls.__name__.replace("Config", "") + "Hyperparams", [(f.name, jax.Array) for f in traced_fields(cls)])
+    fields = [(f.name, EnvParams if f.name == "env" else jax.Array) for f in traced_fields(cls)]
+    return NamedTuple(cls.__name__.replace("Config", "") + "Hyperparams", fields)
 
 
 # --------------------------------------------------------------------------- presets
@@ -390,8 +366,17 @@ def paper_preset(algo: str = "seac", **overrides) -> Config:
 def config_from_json(values: dict) -> Config:
     """A config from its JSON form (lists become the tuples they were)."""
     cls = spec(values["algo"]).config_class
+    values = dict(values)
+    if "substeps" in values:  # config.json of runs before the env constants joined the config
+        values["env"] = {**values.get("env", {}), "substeps": values.pop("substeps")}
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(values) - names)
     if unknown:
-        raise ValueError(f"unknown config fields {unknown} for algo={values['algo']!r}")
+        raise ValueError(f"unknown config fields {unknown} for algo={values['algo']!r}; valid ones: {sorted(names)}")
+    if isinstance(values.get("env"), dict):
+        env_names = {f.name for f in dataclasses.fields(EnvParams)}
+        unknown = sorted(set(values["env"]) - env_names)
+        if unknown:
+            raise ValueError(f"unknown env fields {unknown}; EnvParams has {sorted(env_names)}")
+        values["env"] = EnvParams(**values["env"])
     return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})

@@ -6,9 +6,27 @@ Both the physics (``seac_jax.physics``, which takes it as an argument) and the t
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 from flax import struct
+
+from seac_jax.checks import Check, finite_float, in_range, positive_float, positive_int
+
+
+def constant(default: float, check: Check):
+    """A traced constant (a pytree leaf, so it can be vmapped over) and what it allows."""
+    return struct.field(pytree_node=True, default=default, metadata={"check": check})
+
+
+def static_constant(default, check: Check | None = None):
+    """A constant that changes shapes or control flow: part of the compiled program."""
+    return struct.field(pytree_node=False, default=default, metadata={"check": check})
+
+
+def _boolean(value) -> str | None:
+    return None if isinstance(value, bool) else "must be True or False"
 
 
 @struct.dataclass
@@ -19,56 +37,67 @@ class EnvParams:
     marked static change shapes or control flow and are part of the compiled program.
     """
 
-    world_half_size: float = 1.0
+    world_half_size: float = constant(1.0, positive_float)
     """Half the side of the square world, in m: the world is [-L, L]^2 (2 x 2 m)."""
-    mass: float = 20.0
+    mass: float = constant(20.0, positive_float)
     """Mass of the agent, kg."""
-    gravity: float = 9.80665
+    gravity: float = constant(9.80665, in_range(0.0, 1e3))
     """Gravitational acceleration, m/s^2."""
-    friction_coefficient: float = 0.18
+    friction_coefficient: float = constant(0.18, in_range(0.0, 10.0))
     """Coulomb friction coefficient. The paper's table says 0.6, but the authors' code
     runs 0.18 (ice); with 0.6 (117.7 N) a 100 N per-axis force cannot move the body
     except diagonally, and the paper's ~0.9 s tasks are only reachable with 0.18."""
-    force_limit: float = 100.0
+    force_limit: float = constant(100.0, positive_float)
     """Largest commanded force per axis, N; actions in [-1, 1] scale onto it."""
-    max_speed: float = 2.0
+    max_speed: float = constant(2.0, positive_float)
     """Largest speed magnitude, m/s (the authors clip +x/+y only)."""
-    min_duration: float = 0.01
+    min_duration: float = constant(0.01, positive_float)
     """Shortest control step, s (100 Hz)."""
-    max_duration: float = 1.0
+    max_duration: float = constant(1.0, positive_float)
     """Longest control step, s (1 Hz)."""
-    obstacle_radius: float = 0.05
+    obstacle_radius: float = constant(0.05, positive_float)
     """Radius of the round obstacle, m."""
-    goal_radius: float = 0.05
+    goal_radius: float = constant(0.05, positive_float)
     """Radius of the round goal, m."""
-    spawn_separation: float = 0.05
+    spawn_separation: float = constant(0.05, in_range(0.0, 1.0))
     """Least clearance between start, goal and obstacle at reset, m: the start is at
     least this far outside both discs and the discs are this far apart."""
-    goal_reward: float = 100.0
+    goal_reward: float = constant(100.0, finite_float)
     """Task reward r on reaching the goal."""
-    crash_reward: float = -100.0
+    crash_reward: float = constant(-100.0, finite_float)
     """Task reward r on touching the obstacle."""
-    distance_penalty: float = 1.0
+    distance_penalty: float = constant(1.0, finite_float)
     """Otherwise r = -distance_penalty * distance to the goal after the step."""
-    energy_per_step: float = 1.0
+    energy_per_step: float = constant(1.0, finite_float)
     """Energy of one control step (computation), J: the paper's epsilon."""
-    alpha_task: float = 1.0
+    alpha_task: float = constant(1.0, finite_float)
     """Weight of the task reward r."""
-    alpha_energy: float = 1.0
+    alpha_energy: float = constant(1.0, finite_float)
     """Weight of the per-step energy cost."""
-    alpha_time: float = 1.0
+    alpha_time: float = constant(1.0, finite_float)
     """Weight of the time cost per second the step lasted."""
-    max_steps: int = struct.field(pytree_node=False, default=500)
+    max_steps: int = static_constant(500, positive_int)
     """Control steps per episode before truncation (static)."""
-    substeps: int = struct.field(pytree_node=False, default=5)
+    substeps: int = static_constant(5, positive_int)
     """Most phases per control step (static). Each phase is solved exactly and ends at
     a stop, the onset of the speed limit or a wall contact; a step with more such
     events than this ends where its last phase got to (5 covers all but ~1 in 4 000
     random steps, see docs/physics.md)."""
-    goal_on_path: bool = struct.field(pytree_node=False, default=False)
+    goal_on_path: bool = static_constant(False, _boolean)
     """If True, any touch of the goal along the path counts (static). Off by default:
     the controller must end a control step on the goal, which is what makes choosing
     the duration matter."""
+
+    def problem(self) -> str | None:
+        """The first bad constant as 'name=value what is allowed', else None."""
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            issue = f.metadata["check"](value)
+            if issue:
+                return f"{f.name}={value!r} {issue}"
+        if self.min_duration > self.max_duration:
+            return f"min_duration={self.min_duration!r} must be <= max_duration={self.max_duration!r}"
+        return None
 
     @property
     def friction_force(self) -> jax.Array:

@@ -1,8 +1,8 @@
 """The training loop every entry point runs: compile once, run chunks of the step plan,
 evaluate, log to sinks, checkpoint, stop on a signal, resume, and the final evaluation.
 
-``train(config)`` trains one seed (or ``seeds=[...]``, vmapped in one program) and
-returns ``(state, history)``; the CLI (``seac_jax.train``), the seed runner and the
+``train(config)`` trains one seed (or ``seeds=[...]`` and a ``sweep={field: values}``,
+every seed x setting vmapped in one program) and returns ``(state, history)``; the CLI (``seac_jax.train``), the seed runner and the
 benchmarks are thin layers over it.
 """
 
@@ -22,11 +22,12 @@ import numpy as np
 from seac_jax import compilation_cache as cache
 from seac_jax.checkpoint import RunCheckpointer
 from seac_jax.configs import Config
+from seac_jax.members import Members, Sweep
 from seac_jax.plan import step_plan
 from seac_jax.programs import programs_for, run_keys
 from seac_jax.resume import restore_compatible
 from seac_jax.rollout import summarize
-from seac_jax.run_dir import CHECKPOINT_DIR, clear_run, holds_run, write_run_config
+from seac_jax.run_dir import CHECKPOINT_DIR, clear_run, holds_run, write_members, write_run_config
 from seac_jax.sinks import Callback, MetricsFile, ProgressBar, Sink
 
 FINAL_EVAL_EPISODES = 1000
@@ -109,15 +110,18 @@ def train(
     report: Callable[[str], None] | None = None,
     overwrite: bool = False,
     seeds: Sequence[int] | None = None,
+    sweep: Sweep | None = None,
     budget_s: float | None = None,
     sinks: Sequence[Sink] = (),
     compilation_cache: bool = True,
 ):
-    """Train one agent (or one per seed in ``seeds``, vmapped); returns (final state, log lines).
+    """Train one agent (or one per seed in ``seeds`` and setting of ``sweep``, vmapped in one
+    program: see ``seac_jax.members``); returns (final state, log lines).
 
     Each log line has env_steps, updates, wall_time (s since start, compilation included,
     summed over resumed sessions), the mean losses and alpha of the interval, and the
-    evaluation of that moment (per-seed lists with ``seeds``). With a ``run_dir``, a
+    evaluation of that moment (per-member lists with ``seeds`` or ``sweep``, members in
+    ``Members.labels()`` order). With a ``run_dir``, a
     checkpoint of the whole run is saved at the first chunk boundary after every
     ``checkpoint_every`` env steps (0: only at the end), at the end, and when SIGINT/SIGTERM
     stops the run (``TrainingInterrupted``); ``None`` saves none. ``resume`` continues from
@@ -139,13 +143,14 @@ def train(
         raise ValueError("resume=True needs a run_dir and checkpoints (checkpoint_every not None)")
     report = report or (lambda text: print(text, file=sys.stderr))
     start = time.perf_counter()
-    vmapped = seeds is not None
-    layout = list(seeds) if vmapped else config.seed
+    vmapped = seeds is not None or bool(sweep)
+    members = Members.of(config, seeds, sweep) if vmapped else None
+    layout = members.member_seeds() if vmapped else config.seed
     if compilation_cache:
         cache.enable()
-    programs = programs_for(config, vmapped)
+    programs = programs_for(config, members)
     plan = step_plan(config)
-    hp = config.hyperparams()
+    hp = members.hyperparams(config)[0] if vmapped else config.hyperparams()
 
     checkpointer = None
     if run_dir is not None and checkpoint_every is not None:
@@ -153,7 +158,8 @@ def train(
     restored = None
     try:
         if resume:
-            restored = restore_compatible(config, layout, checkpointer, report)
+            restored = restore_compatible(config, layout, checkpointer, report,
+                                          members.to_json() if vmapped else None)
         if restored is not None:
             state, eval_key = restored.payload["train_state"], restored.payload["eval_key"]
             done = int(restored.meta["done_iters"])
@@ -164,7 +170,7 @@ def train(
             if resume:
                 report(f"no checkpoint to resume in {run_dir}; starting from the beginning")
             train_key, eval_key = run_keys(layout)
-            state = programs.warmup(programs.init(train_key, hp))
+            state = programs.warmup(programs.init(train_key, hp), hp)
             done, history = 0, []
     except BaseException:
         if checkpointer is not None:
@@ -173,9 +179,10 @@ def train(
 
     if run_dir is not None:
         write_run_config(run_dir, config)
+        write_members(run_dir, members.to_json() if vmapped else None)
     sinks = list(sinks)
     if run_dir is not None:
-        sinks.append(MetricsFile(os.path.join(run_dir, "metrics.jsonl")))
+        sinks.append(MetricsFile(os.path.join(run_dir, "metrics.jsonl"), members))
     if progress:
         sinks.append(ProgressBar(config.total_steps))
     if log is not None:
@@ -186,6 +193,7 @@ def train(
             _first(state.env_steps),
             {"train_state": state, "eval_key": eval_key},
             {"config": config.to_json(), "seeds": layout, "done_iters": done, "history": history,
+             "members": members.to_json() if vmapped else None,
              "wall_time": time.perf_counter() - start},
         )
         return _first(state.env_steps)
@@ -219,7 +227,7 @@ def train(
                     "env_steps_per_s": n * plan.steps_per_iteration / chunk_s,
                     "updates_per_s": (_first(state.updates) - updates_before) / chunk_s,
                     **_per_seed(metrics._asdict(), vmapped),
-                    "eval": _evaluation(programs.evaluate(state, keys), vmapped),
+                    "eval": _evaluation(programs.evaluate(state, keys, hp), vmapped),
                 }
                 history.append(line)
                 for sink in opened:
@@ -244,24 +252,26 @@ def train(
     return state, history
 
 
-def final_evaluation(config: Config, state, episodes: int = FINAL_EVAL_EPISODES, vmapped: bool = False) -> dict:
+def final_evaluation(config: Config, state, episodes: int = FINAL_EVAL_EPISODES, members: Members | None = None) -> dict:
     """Deterministic evaluation on fresh tasks from a key used nowhere else.
 
     The key depends on the seed only, so runs of different algorithms with one seed are
-    evaluated on the same tasks (with ``vmapped``, every seed's policy meets config.seed's
-    tasks). The run's own evaluation program plays ``config.eval_episodes`` tasks at a
-    time, so nothing new compiles: one batch from the key itself when it holds
-    ``episodes`` tasks, else batch i from the i-th of the key's splits, cut to ``episodes``.
+    evaluated on the same tasks (with ``members``, a vmapped run's, every member's policy
+    meets config.seed's tasks, at its own env constants). The run's own evaluation program
+    plays ``config.eval_episodes`` tasks at a time, so nothing new compiles: one batch from
+    the key itself when it holds ``episodes`` tasks, else batch i from the i-th of the
+    key's splits, cut to ``episodes``. Returns numbers, or per-member lists of them.
     """
-    evaluate = programs_for(config, vmapped).evaluate
+    vmapped = members is not None
+    evaluate = programs_for(config, members).evaluate
+    hp = members.hyperparams(config)[0] if vmapped else config.hyperparams()
     key = jax.random.key(config.seed + FINAL_EVAL_SEED_OFFSET)
     batches = -(-episodes // config.eval_episodes)
     keys = [key] if batches == 1 else list(jax.random.split(key, batches))
-    seeds = np.asarray(state.env_steps).shape[0] if vmapped else None
     parts = []
     for batch_key in keys:
-        if vmapped:  # every seed's policy meets the same tasks
-            batch_key = jax.random.wrap_key_data(np.tile(np.asarray(jax.random.key_data(batch_key)), (seeds, 1)))
-        parts.append(jax.tree.map(np.asarray, evaluate(state, batch_key)))
+        if vmapped:  # every member's policy meets the same tasks
+            batch_key = jax.random.wrap_key_data(np.tile(np.asarray(jax.random.key_data(batch_key)), (len(members), 1)))
+        parts.append(jax.tree.map(np.asarray, evaluate(state, batch_key, hp)))
     metrics = jax.tree.map(lambda *xs: np.concatenate(xs, axis=-1)[..., :episodes], *parts)
     return _evaluation(metrics, vmapped)

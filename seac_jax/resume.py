@@ -13,9 +13,10 @@ from seac_jax.run_dir import CHECKPOINT_DIR, config_changes, load_run_config
 
 
 def restore_compatible(config: Config, seeds: int | Sequence[int], checkpointer: RunCheckpointer,
-                       report: Callable[[str], None]):
+                       report: Callable[[str], None], members: dict | None = None):
     """The newest good checkpoint (None if there is none), refused (IncompatibleCheckpointError)
-    if it holds another algorithm or another state shape than ``config``."""
+    if it holds another algorithm, another state shape than ``config``, or other seeds or
+    sweep settings (``members``: ``Members.to_json()`` of a vmapped run)."""
     steps = checkpointer.steps()
     if not steps:
         return None
@@ -37,6 +38,11 @@ def restore_compatible(config: Config, seeds: int | Sequence[int], checkpointer:
             + (": " + "; ".join(changes) if changes else "")
             + "\nresume with the run's own values or train in another run dir"
         ) from None
+    if restored is not None and restored.meta.get("members") != members:
+        raise IncompatibleCheckpointError(
+            f"the checkpoint's seeds and sweep are {restored.meta.get('members')}, not {members}; "
+            "resume with the run's own --seeds/--sweep or train in another run dir"
+        )
     if restored is not None:
         changes = config_changes(restored.meta["config"], config)
         if changes:

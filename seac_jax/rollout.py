@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import State
 
-from seac_jax.env import PointMassEnv, auto_reset_batch
+from seac_jax.env import EnvParams, PointMassEnv, auto_reset_batch
 from seac_jax.trace_cache import trace_cache
 from seac_jax.types import Transition
 
@@ -23,8 +23,10 @@ def reset_batch(env: PointMassEnv, key: jax.Array, num_envs: int) -> State:
 # A trainer's warm-up and its training chunk step the same env at the same shapes: the
 # second program reuses the first's trace of the env.
 @functools.partial(trace_cache, static_argnums=0)
-def env_step_batch(env: PointMassEnv, states: State, actions: jax.Array) -> tuple[State, Transition]:
-    """Step every env with auto-reset and return the transitions it produced."""
+def env_step_batch(env: PointMassEnv, params: EnvParams, states: State, actions: jax.Array) -> tuple[State, Transition]:
+    """Step every env (at the constants ``params``, which may be traced) with auto-reset and
+    return the transitions it produced."""
+    env = env.with_params(params)
     # While training, up to half of the envs finish in a step (SEAC tasks take ~2 steps);
     # they are reset in chunks of half the batch, the other envs are not.
     nxt = auto_reset_batch(env, states, actions, max_resets=states.done.shape[0] // 2)

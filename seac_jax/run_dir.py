@@ -9,18 +9,32 @@ import shutil
 from seac_jax.configs import Config, config_from_json
 
 CHECKPOINT_DIR = "checkpoints"
+MEMBERS_FILE = "members.json"
+"""The seeds and sweep of a run of several members (``Members.to_json()``)."""
+RESULTS_FILE = "results.csv"
+"""A run of several members' final results, one row per member."""
+POLICIES_DIR = "policies"
+"""A run of several members' exported policies, one file per member."""
+TENSORBOARD_DIR = "tensorboard"
 # What a run writes into its dir (removed by overwrite; their presence means "a run is here").
-RUN_FILES = ("config.json", "metrics.jsonl", "final_eval.json", "policy.npz")
+RUN_FILES = ("config.json", MEMBERS_FILE, "metrics.jsonl", "final_eval.json", "policy.npz", RESULTS_FILE)
+RUN_DIRS = (CHECKPOINT_DIR, POLICIES_DIR, TENSORBOARD_DIR)
 
 
-def default_run_dir(algo: str, seed: int) -> str:
-    """Where a run goes when no directory is named: runs/<algo>-<seed>."""
-    return os.path.join("runs", f"{algo}-{seed}")
+def default_run_dir(algo: str, seed: int, members: dict | None = None) -> str:
+    """Where a run goes when no directory is named: runs/<algo>-<seed>, or for several
+    members (``Members.to_json()``) runs/<algo>-s<first>-<last>[-<swept fields>]."""
+    if not members:
+        return os.path.join("runs", f"{algo}-{seed}")
+    seeds = members["seeds"]
+    contiguous = seeds == list(range(seeds[0], seeds[0] + len(seeds)))
+    name = f"{algo}-s{seeds[0]}-{seeds[-1]}" if contiguous else f"{algo}-s" + "_".join(map(str, seeds))
+    return os.path.join("runs", "-".join([name, *members["sweep"]]))
 
 
 def holds_run(run_dir: str) -> bool:
     """Whether a directory already holds (part of) a training run."""
-    return any(os.path.exists(os.path.join(run_dir, name)) for name in RUN_FILES + (CHECKPOINT_DIR,))
+    return any(os.path.exists(os.path.join(run_dir, name)) for name in RUN_FILES + RUN_DIRS)
 
 
 def clear_run(run_dir: str) -> None:
@@ -29,7 +43,8 @@ def clear_run(run_dir: str) -> None:
         path = os.path.join(run_dir, name)
         if os.path.exists(path):
             os.remove(path)
-    shutil.rmtree(os.path.join(run_dir, CHECKPOINT_DIR), ignore_errors=True)
+    for name in RUN_DIRS:
+        shutil.rmtree(os.path.join(run_dir, name), ignore_errors=True)
 
 
 def read_run_config(run_dir: str) -> dict:
@@ -59,3 +74,20 @@ def config_changes(stored: dict, config: Config) -> list[str]:
     """'field: old -> new' for every field that differs from a stored config."""
     new = json_config(config)
     return [f"{k}: {stored.get(k)!r} -> {new[k]!r}" for k in new if stored.get(k) != new[k]]
+
+
+def write_members(run_dir: str, members: dict | None) -> None:
+    """Write members.json for a run of several members (a plain run writes none)."""
+    if members is not None:
+        os.makedirs(run_dir, exist_ok=True)
+        with open(os.path.join(run_dir, MEMBERS_FILE), "w") as f:
+            json.dump(members, f, indent=2)
+
+
+def read_members(run_dir: str) -> dict | None:
+    """The members.json of a run dir, or None for a plain run."""
+    path = os.path.join(run_dir, MEMBERS_FILE)
+    if not os.path.exists(path):
+        return None
+    with open(path) as f:
+        return json.load(f)

@@ -1,7 +1,8 @@
-"""Where the training loop's log lines go: metrics.jsonl, a progress bar, a callback.
+"""Where the training loop's log lines go: metrics.jsonl, a progress bar, TensorBoard, a callback.
 
 A sink is opened once with the lines logged so far (a resumed run's history), then gets
-every new line, then is closed. Lines of a several-seed run hold one value per seed.
+every new line, then is closed. Lines of a run of several members (seeds x sweep
+settings) hold one value per member.
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
+
+from seac_jax.members import Members
 
 
 class Sink(Protocol):
@@ -27,23 +30,29 @@ class Sink(Protocol):
 
 
 class MetricsFile:
-    """metrics.jsonl: one JSON line per evaluation, rewritten from the history on resume
-    (so lines a killed run logged after its last checkpoint are dropped)."""
+    """metrics.jsonl: one JSON line per evaluation (per member and evaluation for a run of
+    several members, each line with its member index, seed and setting), rewritten from the
+    history on resume (so lines a killed run logged after its last checkpoint are dropped)."""
 
-    def __init__(self, path: str):
+    def __init__(self, path: str, members: Members | None = None):
         self.path = path
+        self.members = members
         self._file = None
 
     def open(self, history: list[dict]) -> None:
         """Rewrite the file with the history."""
         self._file = open(self.path, "w")
         for line in history:
-            self._file.write(json.dumps(line) + "\n")
+            self._put(line)
         self._file.flush()
 
+    def _put(self, line: dict) -> None:
+        for row in [line] if self.members is None else self.members.split(line):
+            self._file.write(json.dumps(row) + "\n")
+
     def write(self, line: dict) -> None:
-        """Append a line and flush it."""
-        self._file.write(json.dumps(line) + "\n")
+        """Append the line(s) and flush."""
+        self._put(line)
         self._file.flush()
 
     def close(self) -> None:
@@ -85,6 +94,58 @@ class ProgressBar:
         if self._bar is not None:
             self._bar.close()
             self._bar = None
+
+
+class TensorBoard:
+    """TensorBoard event files (tensorboardX) of every number of every line, at its env step:
+    ``train/<name>`` for the interval's losses and rates, ``eval/<name>`` for the evaluation;
+    one directory per member (``<log_dir>/<member name>``) for a run of several. On resume
+    the events after the restored history are purged, so the curves hold no duplicates."""
+
+    def __init__(self, log_dir: str, members: Members | None = None):
+        self.log_dir = log_dir
+        self.members = members
+        self._writers = []
+
+    def open(self, history: list[dict]) -> None:
+        """Open one writer per member; write the history where no events exist yet."""
+        try:
+            from tensorboardX import SummaryWriter
+        except ImportError:
+            raise ImportError('TensorBoard logging needs tensorboardX: pip install -e ".[tensorboard]"') from None
+        import os
+
+        names = [""] if self.members is None else self.members.names()
+        fresh = not os.path.isdir(self.log_dir) or not any(files for _, _, files in os.walk(self.log_dir))
+        purge = None if fresh or not history else history[-1]["env_steps"] + 1
+        self._writers = [SummaryWriter(os.path.join(self.log_dir, name), purge_step=purge) for name in names]
+        if fresh:
+            for line in history:
+                self._put(line)
+
+    def _put(self, line: dict) -> None:
+        rows = [line] if self.members is None else self.members.split(line)
+        for writer, row in zip(self._writers, rows, strict=True):
+            step = int(row["env_steps"])
+            labels = {"env_steps", "member", "seed", *(self.members.fields if self.members else ())}
+            for key, value in row.items():
+                if key == "eval":
+                    for name, v in value.items():
+                        writer.add_scalar(f"eval/{name}", float(v), step)
+                elif isinstance(value, (int, float)) and not isinstance(value, bool) and key not in labels:
+                    writer.add_scalar(f"train/{key}", float(value), step)
+
+    def write(self, line: dict) -> None:
+        """Add the line's numbers and flush."""
+        self._put(line)
+        for writer in self._writers:
+            writer.flush()
+
+    def close(self) -> None:
+        """Close the writers."""
+        for writer in self._writers:
+            writer.close()
+        self._writers = []
 
 
 class Callback:

@@ -2,13 +2,17 @@
 from the config dataclasses (field docstrings are the help).
 
     python -m seac_jax.train [--algo {seac,sac,ppo,eppo}] [--preset {default,paper}]
-        [--num-envs N] [--total-steps N] [--seed S] [--run-dir DIR] [--<any config field> V]
+        [--num-envs N] [--total-steps N] [--seed S | --seed S1,S2,.. | --seeds N]
+        [--sweep FIELD=V1,V2,..]... [--tensorboard] [--run-dir DIR] [--<any config field> V]
     python -m seac_jax.train --run-dir DIR --resume [--total-steps N]
 
 ``--algo seac`` and ``eppo`` run on the elastic env (the policy chooses each duration);
 ``sac`` and ``ppo`` on the paper's fixed 5 Hz env; ``--algo X --help`` lists that
 algorithm's fields. Writes into the run dir: ``config.json``, ``metrics.jsonl``,
-``final_eval.json`` (1000 fresh tasks), ``policy.npz`` and ``checkpoints/``. ``--resume``
+``final_eval.json`` (1000 fresh tasks), ``policy.npz`` and ``checkpoints/``. With several
+seeds or a sweep, every seed x setting trains in one vmapped program: metrics.jsonl has a
+line per member, final_eval.json and results.csv a row per member, ``policies/`` a file
+per member, and the table is printed. ``--resume``
 continues a run from its newest good checkpoint, bit-identical on CPU to the run never
 interrupted; a dir that holds a run is never trained over without ``--resume`` or
 ``--overwrite``. Exit status: 0 done, 1 non-finite loss, 2 bad input (before anything is
@@ -19,28 +23,30 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import os
 import sys
-import time
 from collections.abc import Sequence
 from typing import Annotated, Literal
 
-from seac_jax.algos import ALGOS, REGISTRY, make_env, spec
+import tyro
+
+from seac_jax.algos import ALGOS, REGISTRY, spec
 from seac_jax.checkpoint import IncompatibleCheckpointError
 from seac_jax.configs import PRESET_NAMES, Config, config_from_json, preset
-from seac_jax.learning_curve import first_reaching
-from seac_jax.loop import (
-    DEFAULT_CHECKPOINT_EVERY,
-    DEFAULT_KEEP,
-    FINAL_EVAL_EPISODES,
-    NonFiniteLossError,
-    TrainingInterrupted,
-    final_evaluation,
-    train,
+from seac_jax.experiment import format_table, write_results
+from seac_jax.experiment import run as run_experiment
+from seac_jax.loop import DEFAULT_CHECKPOINT_EVERY, DEFAULT_KEEP, FINAL_EVAL_EPISODES, NonFiniteLossError, TrainingInterrupted
+from seac_jax.members import Members, parse_sweep
+from seac_jax.run_dir import (
+    CHECKPOINT_DIR,
+    TENSORBOARD_DIR,
+    default_run_dir,
+    holds_run,
+    read_members,
+    read_run_config,
 )
-from seac_jax.run_dir import CHECKPOINT_DIR, default_run_dir, holds_run, read_run_config
+from seac_jax.sinks import TensorBoard
 
 PROG = "python -m seac_jax.train"
 
@@ -68,12 +74,20 @@ class RunOptions:
     compilation_cache: bool = True
     """Load and save compiled programs in JAX's persistent cache (~/.cache/seac_jax/xla;
     the environment variable SEAC_JAX_COMPILATION_CACHE names another directory, or 'off')."""
+    seeds: int = 1
+    """Train this many seeds (--seed, --seed + 1, ...) at once, vmapped in one program
+    (--seed 0,3,7 names them instead)."""
+    sweep: Annotated[tuple[str, ...], tyro.conf.UseAppendAction] = ()
+    """FIELD=V1,V2,... (repeatable: the product of the values): train every setting of a
+    traced config field or env number (alpha_energy, alpha_time, mass, actor_lr, ...) for
+    every seed, vmapped in one program."""
+    tensorboard: bool = False
+    """Also write TensorBoard event files of every logged number to RUN_DIR/tensorboard/
+    (needs tensorboardX: pip install -e ".[tensorboard]")."""
 
 
 def _cli_type(config_class: type) -> type:
     """The tyro schema: the config's fields and the run options, all as top-level flags."""
-    import tyro
-
     flat = tyro.conf.arg(name="")
     fields = [("config", Annotated[config_class, flat]), ("run", Annotated[RunOptions, flat])]
     return dataclasses.make_dataclass("Cli", fields, frozen=True)
@@ -83,6 +97,21 @@ def _error(message: str) -> None:
     """Exit with status 2 and the message, as argparse does."""
     print(f"usage: {PROG} [-h] [--algo {{{','.join(ALGOS)}}}] [OPTIONS]\n{PROG}: error: {message}", file=sys.stderr)
     raise SystemExit(2)
+
+
+def _seed_list(argv: list[str]) -> tuple[list[str], list[int] | None]:
+    """``--seed 0,1,2`` taken out of the command line as a list (tyro reads one integer)."""
+    for i, arg in enumerate(argv):
+        value = argv[i + 1] if arg == "--seed" and i + 1 < len(argv) else arg[7:] if arg.startswith("--seed=") else None
+        if value is None or "," not in value:
+            continue
+        try:
+            seeds = [int(v) for v in value.split(",")]
+        except ValueError:
+            _error(f"--seed {value!r} must be an integer or comma-separated integers (e.g. --seed 0,1,2)")
+        rest = argv[:i] + [f"--seed={seeds[0]}"] + argv[i + (2 if arg == "--seed" else 1):]
+        return rest, seeds
+    return argv, None
 
 
 def _choices(argv: Sequence[str]) -> argparse.Namespace:
@@ -96,10 +125,10 @@ def _choices(argv: Sequence[str]) -> argparse.Namespace:
     return known
 
 
-def parse(argv: Sequence[str]) -> tuple[Config, RunOptions]:
-    """The config and run options of a command line; exits 2 naming a bad value."""
-    import tyro
-
+def parse(argv: Sequence[str]) -> tuple[Config, RunOptions, Members | None]:
+    """The config, run options and members (None: one seed, no sweep) of a command line;
+    exits 2 naming a bad value."""
+    argv, seed_list = _seed_list(list(argv))
     known = _choices(argv)
     stored = None
     if known.resume:
@@ -137,19 +166,47 @@ def parse(argv: Sequence[str]) -> tuple[Config, RunOptions]:
         _error(f"--checkpoint-every={run.checkpoint_every} must be >= 0 (0: only at the end)")
     if run.keep < 1:
         _error(f"--keep={run.keep} must be >= 1")
-    return config, run
+    return config, run, _members(config, run, seed_list, known)
+
+
+def _members(config: Config, run: RunOptions, seed_list: list[int] | None, known) -> Members | None:
+    """The seeds and sweep of the command line (a resumed run's own, unless given again)."""
+    if run.seeds < 1:
+        _error(f"--seeds={run.seeds} must be >= 1")
+    if seed_list is not None and run.seeds != 1:
+        _error("--seed S1,S2,... and --seeds N exclude each other")
+    seeds = seed_list if seed_list is not None else list(range(config.seed, config.seed + run.seeds))
+    try:
+        sweep = parse_sweep(run.sweep)
+        if known.resume and seed_list is None and run.seeds == 1 and not sweep:
+            stored = read_members(known.run_dir or default_run_dir(config.algo, 0))
+            if stored is not None:
+                seeds, sweep = stored["seeds"], stored["sweep"]
+        if len(seeds) == 1 and not sweep:
+            return None
+        return Members.of(config, seeds, sweep)
+    except ValueError as err:
+        _error(str(err))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """CLI entry point; returns the exit status."""
-    config, run = parse(sys.argv[1:] if argv is None else list(argv))
-    run_dir = run.run_dir or default_run_dir(config.algo, config.seed)
+    config, run, members = parse(sys.argv[1:] if argv is None else list(argv))
+    layout = members.to_json() if members is not None else None
+    run_dir = run.run_dir or default_run_dir(config.algo, config.seed, layout)
     if not run.resume and holds_run(run_dir) and not run.overwrite:
         _error(f"{run_dir} already holds a run; pass --resume to continue it, --overwrite to replace it, or another --run-dir")
+    if run.tensorboard:
+        try:
+            import tensorboardX  # noqa: F401
+        except ImportError:
+            _error('--tensorboard needs tensorboardX: pip install -e ".[tensorboard]"')
+    sinks = [TensorBoard(os.path.join(run_dir, TENSORBOARD_DIR), members)] if run.tensorboard else []
     try:
-        state, history = train(
-            config, run_dir=run_dir, progress=run.progress, checkpoint_every=run.checkpoint_every,
-            keep=run.keep, resume=run.resume, overwrite=run.overwrite, compilation_cache=run.compilation_cache,
+        ex = run_experiment(
+            config, seeds=list(members.seeds) if members else None, sweep=dict(members.sweep) if members else None,
+            episodes=FINAL_EVAL_EPISODES, run_dir=run_dir, progress=run.progress, checkpoint_every=run.checkpoint_every,
+            keep=run.keep, resume=run.resume, overwrite=run.overwrite, compilation_cache=run.compilation_cache, sinks=sinks,
         )
     except IncompatibleCheckpointError as err:
         print(f"error: cannot resume {run_dir}: {err}", file=sys.stderr)
@@ -159,32 +216,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     except TrainingInterrupted as err:
         print(
-            f"stopped at env step {int(err.state.env_steps)}; checkpoint saved in {err.checkpoint_dir}\n"
-            f"resume with: {PROG} --run-dir {run_dir} --resume",
+            f"stopped at env step {err.history[-1]['env_steps'] if err.history else 0}; checkpoint saved in "
+            f"{err.checkpoint_dir}\nresume with: {PROG} --run-dir {run_dir} --resume",
             file=sys.stderr,
         )
         return 130
-    trained = time.perf_counter()
-    result = final_evaluation(config, state, FINAL_EVAL_EPISODES)
-    curve = [line["eval"] | {"wall_time": line["wall_time"]} for line in history]
-    result.update(
-        # Training (summed over resumed sessions, to its last evaluation) plus the final evaluation.
-        wall_time=(history[-1]["wall_time"] if history else 0.0) + time.perf_counter() - trained,
-        time_to_95=first_reaching(curve, 0.95),
-        time_to_99=first_reaching(curve, 0.99),
-        env_steps=int(state.env_steps),
-        updates=int(state.updates),
-    )
-    with open(os.path.join(run_dir, "final_eval.json"), "w") as f:
-        json.dump(result, f, indent=2)
-    from seac_jax.policy import export
-
-    export(state, os.path.join(run_dir, "policy.npz"), make_env(config).params)
-    summary = ", ".join(
-        f"{k}={v:.4g}" if isinstance(v, float) and math.isfinite(v) else f"{k}={v}" for k, v in result.items()
-    )
-    print(f"final evaluation ({FINAL_EVAL_EPISODES} fresh tasks): {summary}")
-    print(f"wrote {run_dir}/config.json, metrics.jsonl, final_eval.json, policy.npz, {CHECKPOINT_DIR}/")
+    written = write_results(run_dir, ex)
+    if members is None:
+        summary = ", ".join(
+            f"{k}={v:.4g}" if isinstance(v, float) and math.isfinite(v) else f"{k}={v}"
+            for k, v in ex.table[0].items() if k != "seed"
+        )
+        print(f"final evaluation ({FINAL_EVAL_EPISODES} fresh tasks): {summary}")
+    else:
+        columns = ["seed", *members.fields, "success_rate", "crash_rate", "mean_return", "median_control_steps",
+                   "mean_control_steps", "mean_task_time", "time_to_95"]
+        print(f"final evaluation ({FINAL_EVAL_EPISODES} fresh tasks per member):\n{format_table(ex.table, columns)}")
+    print(f"wrote {run_dir}/config.json, metrics.jsonl, {', '.join(written)}, {CHECKPOINT_DIR}/"
+          + (f", {TENSORBOARD_DIR}/" if run.tensorboard else ""))
     return 0
 
 

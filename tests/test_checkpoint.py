@@ -15,6 +15,7 @@ import jax
 import numpy as np
 import pytest
 
+from seac_jax.env_params import EnvParams
 from seac_jax import loop
 from seac_jax import train as train_module
 from seac_jax.resume import load_checkpoint
@@ -27,7 +28,7 @@ from seac_jax.algos.sac import make_sac
 LONG = [
     "--algo", "seac", "--num-envs", "8", "--total-steps", "1600", "--actor-widths", "16",
     "--critic-widths", "16", "--batch-size", "16", "--buffer-size", "256", "--warmup-steps", "32",
-    "--updates-per-step", "2", "--eval-every", "32", "--eval-episodes", "8", "--substeps", "2",
+    "--updates-per-step", "2", "--eval-every", "32", "--eval-episodes", "8", "--env.substeps", "2",
     "--checkpoint-every", "32", "--keep", "2", "--no-progress",
 ]
 # A finished run for the tests that only need one (resume refusals, a run dir's guard).
@@ -62,7 +63,7 @@ def read_lines(run_dir):
 
 @functools.cache
 def tiny_state(algo):
-    kw = dict(num_envs=8, actor_widths=(16,), critic_widths=(16,), eval_episodes=8, substeps=2)
+    kw = dict(num_envs=8, actor_widths=(16,), critic_widths=(16,), eval_episodes=8, env=EnvParams(substeps=2))
     if algo in ("seac", "sac"):
         kw.update(batch_size=16, buffer_size=256, warmup_steps=32, updates_per_step=2)
         cfg = preset("default", algo, **kw)
@@ -70,7 +71,7 @@ def tiny_state(algo):
     else:
         cfg = preset("default", algo, unroll_length=4, minibatches=2, **kw)
         trainer = make_ppo(cfg)
-    state = jax.jit(trainer.warmup)(jax.jit(trainer.init)(jax.random.key(5), cfg.hyperparams()))
+    state = jax.jit(trainer.warmup)(jax.jit(trainer.init)(jax.random.key(5), cfg.hyperparams()), cfg.hyperparams())
     state, _ = jax.jit(trainer.train_iterations)(state, cfg.hyperparams(), 3)
     return {"train_state": state, "eval_key": jax.random.key(9)}
 
@@ -293,7 +294,7 @@ def test_a_run_dir_holding_a_run_is_not_overwritten(finished, tmp_path, capsys, 
     run_dir = str(tmp_path / "run")
     _copy_run(finished, run_dir)
     before = _snapshot(run_dir)
-    monkeypatch.setattr(train_module, "train", lambda *a, **k: pytest.fail("trained over an existing run"))
+    monkeypatch.setattr(train_module, "run_experiment", lambda *a, **k: pytest.fail("trained over an existing run"))
     with pytest.raises(SystemExit) as exc:
         train_module.main([*SHORT, "--run-dir", run_dir, "--seed", "4"])
     assert exc.value.code == 2

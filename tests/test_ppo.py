@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from seac_jax.env_params import EnvParams
 from seac_jax.configs import default_preset
 from seac_jax.normalization import normalize, stats_init, stats_update
 from seac_jax.algos.ppo import clipped_surrogate_loss, gae, make_ppo, value_loss
@@ -105,7 +106,7 @@ def test_observation_statistics_match_numpy():
 
 def tiny(algo="ppo", **kw):
     base = dict(num_envs=8, unroll_length=4, epochs=2, minibatches=2, total_steps=8 * 4 * 6,
-                actor_widths=(16,), critic_widths=(16,), eval_every=8 * 4 * 2, eval_episodes=8, substeps=2)
+                actor_widths=(16,), critic_widths=(16,), eval_every=8 * 4 * 2, eval_episodes=8, env=EnvParams(substeps=2))
     base.update(kw)
     return default_preset(algo, **base)
 

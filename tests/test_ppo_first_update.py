@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from seac_jax.env_params import EnvParams
 from seac_jax.configs import default_preset
 from seac_jax.algos.ppo import clipped_surrogate_loss, make_ppo
 
@@ -15,7 +16,7 @@ from seac_jax.algos.ppo import clipped_surrogate_loss, make_ppo
 def tiny(minibatches):
     return default_preset(
         "eppo", num_envs=8, unroll_length=4, epochs=1, minibatches=minibatches, total_steps=8 * 4 * 8,
-        actor_widths=(8,), critic_widths=(8,), eval_episodes=8, substeps=2,
+        actor_widths=(8,), critic_widths=(8,), eval_episodes=8, env=EnvParams(substeps=2),
     )
 
 

@@ -98,7 +98,7 @@ def test_env_step_batch_transitions_at_goal_crash_time_limit(mode):
     env = ENVS[mode]
     states = hand_built_states(env)
     actions = jnp.asarray(ACTIONS[mode], jnp.float32)
-    nxt, tr = jax.jit(lambda s, a: env_step_batch(env, s, a))(states, actions)
+    nxt, tr = jax.jit(lambda s, a: env_step_batch(env, env.params, s, a))(states, actions)
     final_obs, reward, elapsed = expected_step(mode)
 
     # The scene is what it claims to be: the step's metrics describe the finished step.

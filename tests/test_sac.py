@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import seac_jax.algos.sac as sac_module
+from seac_jax.env_params import EnvParams
 from seac_jax.configs import SACConfig, default_preset, paper_preset
 from seac_jax.networks import sample_action
 from seac_jax.replay import replay_add, replay_init, replay_sample
@@ -23,7 +24,7 @@ from seac_jax.types import Transition
 def tiny(algo="seac", **kw) -> SACConfig:
     base = dict(
         num_envs=8, total_steps=8 * 12, actor_widths=(16,), critic_widths=(16,), batch_size=16,
-        buffer_size=256, warmup_steps=32, updates_per_step=2, eval_every=8 * 4, eval_episodes=8, substeps=2,
+        buffer_size=256, warmup_steps=32, updates_per_step=2, eval_every=8 * 4, eval_episodes=8, env=EnvParams(substeps=2),
     )
     base.update(kw)
     return default_preset(algo, **base)

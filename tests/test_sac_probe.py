@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from seac_jax.env_params import EnvParams
 from seac_jax.configs import default_preset
 from seac_jax.networks import GaussianPolicy, TwinQ
 from seac_jax.replay import replay_add
@@ -27,7 +28,7 @@ def tiny(algo, target_entropy=None):
     return default_preset(
         algo, num_envs=8, total_steps=8 * 100, actor_widths=WIDTHS, critic_widths=WIDTHS, batch_size=32,
         buffer_size=64, warmup_steps=0, updates_per_step=1, actor_lr=1e-4, critic_lr=1e-4, alpha_lr=1e-3,
-        lr_final_fraction=1.0, init_alpha=1e-6, target_entropy=target_entropy, eval_episodes=8, substeps=2,
+        lr_final_fraction=1.0, init_alpha=1e-6, target_entropy=target_entropy, eval_episodes=8, env=EnvParams(substeps=2),
     )
 
 

@@ -7,6 +7,7 @@ import json
 import jax
 import pytest
 
+from seac_jax.env_params import EnvParams
 from seac_jax import loop, programs
 from seac_jax import train as train_module
 from seac_jax.configs import default_preset
@@ -15,7 +16,7 @@ from seac_jax.configs import default_preset
 TINY = [
     "--num-envs", "8", "--total-steps", "112", "--lr-final-fraction", "0.3", "--actor-widths", "16", "--critic-widths", "16",
     "--batch-size", "16", "--buffer-size", "256", "--warmup-steps", "32", "--updates-per-step", "2",
-    "--eval-every", "32", "--eval-episodes", "8", "--substeps", "2", "--no-progress",
+    "--eval-every", "32", "--eval-episodes", "8", "--env.substeps", "2", "--no-progress",
 ]
 
 
@@ -43,7 +44,7 @@ TINY = [
 )
 def test_bad_arguments_exit_2_with_the_value(args, needle, capsys, monkeypatch):
     # Nothing may be compiled before the arguments are checked.
-    monkeypatch.setattr(train_module, "train", lambda *a, **k: pytest.fail("trained with bad arguments"))
+    monkeypatch.setattr(train_module, "run_experiment", lambda *a, **k: pytest.fail("trained with bad arguments"))
     with pytest.raises(SystemExit) as exc:
         train_module.main(args)
     assert exc.value.code == 2
@@ -80,7 +81,7 @@ def test_no_recompilation_across_chunks():
     def count(total_steps):
         cfg = default_preset(
             "seac", num_envs=8, total_steps=total_steps, actor_widths=(16,), critic_widths=(16,), batch_size=16,
-            buffer_size=256, warmup_steps=32, updates_per_step=2, eval_every=32, eval_episodes=8, substeps=2,
+            buffer_size=256, warmup_steps=32, updates_per_step=2, eval_every=32, eval_episodes=8, env=EnvParams(substeps=2),
         )
         programs._cached_programs.cache_clear()  # build every program anew, as a fresh process would
         before = len(compiles)

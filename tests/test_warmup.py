@@ -6,6 +6,7 @@ import jax
 import numpy as np
 import pytest
 
+from seac_jax.env_params import EnvParams
 from seac_jax.configs import default_preset
 from seac_jax.algos.sac import make_sac
 
@@ -16,7 +17,7 @@ WARMUP = 1024
 def tiny(algo):
     return default_preset(
         algo, num_envs=NUM_ENVS, total_steps=2 * WARMUP, actor_widths=(8,), critic_widths=(8,), batch_size=16,
-        buffer_size=WARMUP, warmup_steps=WARMUP, updates_per_step=1, eval_episodes=8, substeps=2,
+        buffer_size=WARMUP, warmup_steps=WARMUP, updates_per_step=1, eval_episodes=8, env=EnvParams(substeps=2),
     )
 
 
@@ -25,7 +26,7 @@ def test_warmup_actions_are_uniform_over_the_action_box(algo, dims):
     config = tiny(algo)
     sac = make_sac(config)
     state = jax.jit(sac.init)(jax.random.key(0), config.hyperparams())
-    state = jax.jit(sac.warmup)(state)
+    state = jax.jit(sac.warmup)(state, config.hyperparams())
     assert int(state.replay.size) == WARMUP and int(state.env_steps) == WARMUP
     assert int(state.updates) == 0  # the warm-up only collects
     actions = np.asarray(state.replay.data.action)

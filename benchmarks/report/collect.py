@@ -18,6 +18,7 @@ import numpy as np
 from benchmarks import peers, train_throughput
 from benchmarks.results_io import machine_info
 from benchmarks.seeds import evaluate_seeds, train_seeds
+from seac_jax.env_params import EnvParams
 from seac_jax import policy as policy_module
 from seac_jax.algos import make_env, spec
 from seac_jax.configs import preset
@@ -45,7 +46,7 @@ PAPER = {
 
 def tiny_overrides(algo: str) -> dict:
     """Settings for a smoke run of a few thousand steps (the end-to-end test)."""
-    common = dict(num_envs=16, actor_widths=(16,), critic_widths=(16,), eval_episodes=16, substeps=4)
+    common = dict(num_envs=16, actor_widths=(16,), critic_widths=(16,), eval_episodes=16, env=EnvParams(substeps=4))
     if spec(algo).family == "sac":
         return common | dict(total_steps=2048, batch_size=32, buffer_size=1024, warmup_steps=64,
                              updates_per_step=2, eval_every=512)

@@ -34,6 +34,6 @@ def make_train(config: Config) -> Callable[[jax.Array, object], tuple[object, ob
     iterations = step_plan(config).iterations
 
     def train(key: jax.Array, hp):
-        return trainer.train_iterations(trainer.warmup(trainer.init(key, hp)), hp, iterations)
+        return trainer.train_iterations(trainer.warmup(trainer.init(key, hp), hp), hp, iterations)
 
     return train

@@ -144,14 +144,14 @@ def make_ppo(config: PPOConfig) -> Trainer:
             value_params=params["value"],
             opt_state=tx.init(params),
             obs_stats=stats_init(env.observation_size),
-            env_state=reset_batch(env, k_env, num_envs),
+            env_state=reset_batch(env.with_params(hp.env), k_env, num_envs),
             key=k_run,
             env_steps=jnp.zeros((), jnp.int32),
             updates=jnp.zeros((), jnp.int32),
             bad_update=jnp.full((), -1, jnp.int32),
         )
 
-    def warmup(state: PPOState) -> PPOState:
+    def warmup(state: PPOState, hp: PPOHyperparams) -> PPOState:
         """PPO needs no warm-up: identity (kept so every trainer has the same shape)."""
         return state
 
@@ -170,7 +170,7 @@ def make_ppo(config: PPOConfig) -> Trainer:
             mean, log_std = actor.apply(state.actor_params, obs_n)
             pre = mean + jnp.exp(log_std) * jax.random.normal(k_act, mean.shape)
             log_prob = pre_tanh_log_prob(mean, log_std, pre)
-            nxt, tr = env_step_batch(env, env_state, jnp.tanh(pre))
+            nxt, tr = env_step_batch(env, hp.env, env_state, jnp.tanh(pre))
             step = _Acted(
                 obs=env_state.obs,
                 pre_tanh=pre,

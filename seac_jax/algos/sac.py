@@ -130,7 +130,7 @@ def make_sac(config: SACConfig) -> Trainer:
             critic_opt=optimizer(hp.critic_lr).init(critic_params),
             alpha_opt=optimizer(hp.alpha_lr).init(log_alpha),
             replay=replay_init(example, config.capacity),
-            env_state=reset_batch(env, k_env, num_envs),
+            env_state=reset_batch(env.with_params(hp.env), k_env, num_envs),
             key=k_run,
             env_steps=jnp.zeros((), jnp.int32),
             updates=jnp.zeros((), jnp.int32),
@@ -142,7 +142,7 @@ def make_sac(config: SACConfig) -> Trainer:
         mean, _ = actor.apply(state.actor_params, obs)
         return deterministic_action(mean)
 
-    def collect(state: SACState, random_actions: bool) -> SACState:
+    def collect(state: SACState, hp: Hyperparams, random_actions: bool) -> SACState:
         """One vectorised env step with the current policy (or uniform actions); store it."""
         key, k_act = jax.random.split(state.key)
         obs = state.env_state.obs
@@ -151,7 +151,7 @@ def make_sac(config: SACConfig) -> Trainer:
         else:
             mean, log_std = actor.apply(state.actor_params, obs)
             actions, _ = jax.vmap(sample_action)(mean, log_std, jax.random.split(k_act, num_envs))
-        env_state, transition = env_step_batch(env, state.env_state, actions)
+        env_state, transition = env_step_batch(env, hp.env, state.env_state, actions)
         return state.replace(
             replay=replay_add(state.replay, transition),
             env_state=env_state,
@@ -159,9 +159,9 @@ def make_sac(config: SACConfig) -> Trainer:
             env_steps=state.env_steps + num_envs,
         )
 
-    def warmup(state: SACState) -> SACState:
+    def warmup(state: SACState, hp: Hyperparams) -> SACState:
         """Fill the buffer with uniform random actions over the whole action range."""
-        return jax.lax.fori_loop(0, plan.warmup_iterations, lambda _, s: collect(s, True), state)
+        return jax.lax.fori_loop(0, plan.warmup_iterations, lambda _, s: collect(s, hp, True), state)
 
     def update(state: SACState, hp: Hyperparams) -> tuple[SACState, UpdateMetrics]:
         """One gradient step of critic, actor and temperature, then the target update."""
@@ -222,7 +222,7 @@ def make_sac(config: SACConfig) -> Trainer:
 
     def iteration(state: SACState, hp: Hyperparams) -> tuple[SACState, UpdateMetrics]:
         """Collect one vectorised step, then ``updates_per_step`` gradient updates."""
-        state = collect(state, False)
+        state = collect(state, hp, False)
         state, metrics = jax.lax.scan(lambda s, _: update(s, hp), state, None, config.updates_per_step)
         return state, jax.tree.map(jnp.mean, metrics)
 

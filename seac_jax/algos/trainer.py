@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 
 from seac_jax.configs import FIXED_RATE_DURATION, Config, spec
-from seac_jax.env import EnvParams, PointMassEnv
+from seac_jax.env import PointMassEnv
 from seac_jax.networks import GaussianPolicy
 from seac_jax.rollout import EvalMetrics, run_episodes
 from seac_jax.trace_cache import trace_cache
@@ -24,19 +24,21 @@ class Trainer(NamedTuple):
     """The pure functions of one configured algorithm (no jit of their own: jit at the top).
 
     ``train_iterations(state, hp, n)`` takes ``n`` as data, so one compiled program runs a
-    chunk of any length; it returns the metrics' means over the ``n`` iterations.
+    chunk of any length; it returns the metrics' means over the ``n`` iterations. Every
+    function that touches the env takes ``hp`` and acts at its constants ``hp.env``, so an
+    env constant is data like a learning rate (a sweep vmaps over it).
     """
 
     env: PointMassEnv
     init: Callable[[jax.Array, Hyperparams], State]
     """Fresh networks, optimizers, buffers and tasks."""
-    warmup: Callable[[State], State]
+    warmup: Callable[[State, Hyperparams], State]
     """What comes before the first update (uniform random actions for SAC; none for PPO)."""
     iteration: Callable[[State, Hyperparams], tuple[State, Metrics]]
     """Collect and learn once."""
     train_iterations: Callable[[State, Hyperparams, jax.Array], tuple[State, Metrics]]
-    evaluate: Callable[[State, jax.Array], EvalMetrics]
-    """Deterministic episodes on ``eval_episodes`` fresh tasks."""
+    evaluate: Callable[[State, jax.Array, Hyperparams], EvalMetrics]
+    """Deterministic episodes on ``eval_episodes`` fresh tasks (at the env constants ``hp.env``)."""
     policy: Callable[[State, jax.Array], jax.Array]
     """Deterministic actions for a batch of observations."""
     update: Callable[[State, Hyperparams], tuple[State, Metrics]] | None = None
@@ -67,18 +69,15 @@ def make_trainer(env: PointMassEnv, init, warmup, iteration, policy, eval_episod
     def train_iterations(state, hp, iterations):
         return run_iterations(iteration, state, hp, iterations)
 
-    def evaluate(state, key):
-        return run_episodes(env, lambda obs: policy(state, obs), key, eval_episodes)
+    def evaluate(state, key, hp):
+        return run_episodes(env.with_params(hp.env), lambda obs: policy(state, obs), key, eval_episodes)
 
     return Trainer(env, init, warmup, iteration, train_iterations, evaluate, policy, update)
 
 
 def make_env(config: Config) -> PointMassEnv:
     """The env an algorithm trains on: elastic for seac/eppo, 5 Hz for sac/ppo."""
-    params = EnvParams(substeps=config.substeps)
-    return PointMassEnv(params, fixed_duration=None if spec(config.algo).elastic else FIXED_RATE_DURATION)
-
-
+    return PointMassEnv(config.env, fixed_duration=None if spec(config.algo).elastic else FIXED_RATE_DURATION)
 
 
 def env_and_policy(config: Config) -> tuple[PointMassEnv, GaussianPolicy]:

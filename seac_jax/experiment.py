@@ -1,0 +1,136 @@
+"""An experiment: train a config for several seeds and sweep settings in one program,
+evaluate every member on the same fresh tasks, and tabulate the results (one row per
+seed x setting), from Python (``run``) or the CLI (``python -m seac_jax.train --seeds 4``).
+
+    from seac_jax.configs import default_preset
+    from seac_jax.experiment import run
+    ex = run(default_preset("seac", total_steps=500_000), seeds=[0, 1], sweep={"alpha_energy": [0.25, 1, 4]})
+    ex.table          # list of dicts: seed, alpha_energy, success_rate, mean_control_steps, ...
+    ex.state(3)       # member 3's train state (seed 1, alpha_energy 1)
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import os
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import jax
+
+from seac_jax.configs import Config
+from seac_jax.learning_curve import first_reaching
+from seac_jax.loop import FINAL_EVAL_EPISODES, final_evaluation, train
+from seac_jax.members import Members, Sweep
+from seac_jax.run_dir import POLICIES_DIR, RESULTS_FILE
+
+
+@dataclasses.dataclass
+class Experiment:
+    """What a run of several members leaves (one member is a run of one seed)."""
+
+    config: Config
+    members: Members | None
+    """The seeds and settings (None: a plain run of config.seed)."""
+    states: Any
+    """Train states, with a leading member axis when ``members`` is given."""
+    history: list[dict]
+    """The training loop's log lines (per-member lists with members)."""
+    table: list[dict]
+    """One row per member: seed, swept values, the final evaluation, time to 95% / 99%."""
+
+    def state(self, i: int = 0):
+        """The train state of member ``i``."""
+        return self.states if self.members is None else jax.tree.map(lambda x: x[i], self.states)
+
+    def member_config(self, i: int = 0) -> Config:
+        """The config member ``i`` was trained with (its seed and setting in place)."""
+        return self.config if self.members is None else self.members.config(self.config, i)
+
+    def curve(self, i: int = 0) -> list[dict]:
+        """Member ``i``'s evaluations: env_steps, wall_time and the evaluation summary."""
+        lines = self.history if self.members is None else [self.members.split(line)[i] for line in self.history]
+        return [{"env_steps": ln["env_steps"], "wall_time": ln["wall_time"], **ln["eval"]} for ln in lines]
+
+
+def results_table(config: Config, members: Members | None, history: list[dict], final: dict,
+                  extra_wall_s: float = 0.0) -> list[dict]:
+    """One row per member: its seed and setting, the final evaluation and when it reached 95% / 99%."""
+    labels = [{"seed": config.seed}] if members is None else members.labels()
+    rows = []
+    for i, label in enumerate(labels):
+        row = dict(label)
+        row.update({k: (v if members is None else v[i]) for k, v in final.items()})
+        lines = history if members is None else [members.split(line)[i] for line in history]
+        curve = [ln["eval"] | {"wall_time": ln["wall_time"]} for ln in lines]
+        row.update(
+            time_to_95=first_reaching(curve, 0.95),
+            time_to_99=first_reaching(curve, 0.99),
+            # Training (summed over resumed sessions, to its last evaluation) plus the final evaluation.
+            wall_time=(history[-1]["wall_time"] if history else 0.0) + extra_wall_s,
+            env_steps=history[-1]["env_steps"] if history else 0,
+            updates=history[-1]["updates"] if history else 0,
+        )
+        rows.append(row)
+    return rows
+
+
+def run(
+    config: Config,
+    seeds: Sequence[int] | None = None,
+    sweep: Sweep | None = None,
+    episodes: int = FINAL_EVAL_EPISODES,
+    **train_kwargs,
+) -> Experiment:
+    """Train every seed x setting in one program (``loop.train``'s keywords apply), evaluate
+    each on ``episodes`` fresh tasks and tabulate; with neither seeds nor sweep, one run."""
+    several = seeds is not None or bool(sweep)
+    members = Members.of(config, seeds, sweep) if several else None
+    states, history = train(config, seeds=seeds, sweep=sweep, **train_kwargs)
+    t0 = time.perf_counter()
+    final = final_evaluation(config, states, episodes, members)
+    table = results_table(config, members, history, final, time.perf_counter() - t0)
+    return Experiment(config, members, states, history, table)
+
+
+def write_results(run_dir: str, ex: Experiment) -> list[str]:
+    """final_eval.json, the policies and (several members) results.csv; returns the names written."""
+    from seac_jax.algos import make_env
+    from seac_jax.policy import export
+
+    if ex.members is None:
+        with open(os.path.join(run_dir, "final_eval.json"), "w") as f:
+            json.dump({k: v for k, v in ex.table[0].items() if k != "seed"}, f, indent=2)
+        export(ex.states, os.path.join(run_dir, "policy.npz"), make_env(ex.config).params)
+        return ["final_eval.json", "policy.npz"]
+    with open(os.path.join(run_dir, "final_eval.json"), "w") as f:
+        json.dump({"members": ex.table}, f, indent=2)
+    with open(os.path.join(run_dir, RESULTS_FILE), "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(ex.table[0]))
+        writer.writeheader()
+        writer.writerows(ex.table)
+    os.makedirs(os.path.join(run_dir, POLICIES_DIR), exist_ok=True)
+    for i, name in enumerate(ex.members.names()):
+        export(ex.state(i), os.path.join(run_dir, POLICIES_DIR, f"{name}.npz"), make_env(ex.member_config(i)).params)
+    return ["final_eval.json", RESULTS_FILE, f"{POLICIES_DIR}/"]
+
+
+def format_table(table: list[dict], columns: Sequence[str] | None = None) -> str:
+    """The results as aligned text, one line per member."""
+    columns = list(columns or [c for c in table[0] if c not in ("episodes", "updates", "env_steps", "time_to_99")])
+    cells = [[_cell(row.get(c)) for c in columns] for row in table]
+    widths = [max(len(c), *(len(r[j]) for r in cells)) for j, c in enumerate(columns)]
+    lines = ["  ".join(c.rjust(w) for c, w in zip(columns, widths, strict=True))]
+    lines += ["  ".join(v.rjust(w) for v, w in zip(r, widths, strict=True)) for r in cells]
+    return "\n".join(lines)
+
+
+def _cell(value) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
