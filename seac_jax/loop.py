@@ -256,22 +256,28 @@ def final_evaluation(config: Config, state, episodes: int = FINAL_EVAL_EPISODES,
     """Deterministic evaluation on fresh tasks from a key used nowhere else.
 
     The key depends on the seed only, so runs of different algorithms with one seed are
-    evaluated on the same tasks (with ``members``, a vmapped run's, every member's policy
-    meets config.seed's tasks, at its own env constants). The run's own evaluation program
-    plays ``config.eval_episodes`` tasks at a time, so nothing new compiles: one batch from
-    the key itself when it holds ``episodes`` tasks, else batch i from the i-th of the
-    key's splits, cut to ``episodes``. Returns numbers, or per-member lists of them.
+    evaluated on the same tasks, and so are the settings of a sweep (``members``: each
+    member meets its own seed's tasks, at its own env constants, as it would trained
+    alone). The run's own evaluation program plays ``config.eval_episodes`` tasks at a
+    time, so nothing new compiles: one batch from the key itself when it holds
+    ``episodes`` tasks, else batch i from the i-th of the key's splits, cut to
+    ``episodes``. Returns numbers, or per-member lists of them.
     """
     vmapped = members is not None
     evaluate = programs_for(config, members).evaluate
     hp = members.hyperparams(config)[0] if vmapped else config.hyperparams()
-    key = jax.random.key(config.seed + FINAL_EVAL_SEED_OFFSET)
     batches = -(-episodes // config.eval_episodes)
-    keys = [key] if batches == 1 else list(jax.random.split(key, batches))
-    parts = []
-    for batch_key in keys:
-        if vmapped:  # every member's policy meets the same tasks
-            batch_key = jax.random.wrap_key_data(np.tile(np.asarray(jax.random.key_data(batch_key)), (len(members), 1)))
-        parts.append(jax.tree.map(np.asarray, evaluate(state, batch_key, hp)))
+
+    def batch_keys(seed: int) -> list[jax.Array]:
+        key = jax.random.key(seed + FINAL_EVAL_SEED_OFFSET)
+        return [key] if batches == 1 else list(jax.random.split(key, batches))
+
+    if vmapped:
+        per_member = [batch_keys(seed) for seed in members.member_seeds()]
+        keys = [jax.random.wrap_key_data(np.stack([np.asarray(jax.random.key_data(k[b])) for k in per_member]))
+                for b in range(batches)]
+    else:
+        keys = batch_keys(config.seed)
+    parts = [jax.tree.map(np.asarray, evaluate(state, batch_key, hp)) for batch_key in keys]
     metrics = jax.tree.map(lambda *xs: np.concatenate(xs, axis=-1)[..., :episodes], *parts)
     return _evaluation(metrics, vmapped)
