@@ -34,6 +34,12 @@ from seac_jax.env import (
 )
 from seac_jax.plan import StepPlan, step_plan
 
+# Gymnasium's ids (seac_jax/PointMass-v0, seac_jax/PointMass5Hz-v0), registered without
+# importing gymnasium: now if it is imported, else when it first is (seac_jax.adapters).
+from seac_jax.adapters import register_gymnasium_envs_on_import  # noqa: E402
+
+register_gymnasium_envs_on_import()
+
 __all__ = [
     "ALGOS",
     "EnvParams",
