@@ -21,7 +21,7 @@ import numpy as np
 
 from seac_jax.env import EnvParams, PointMassEnv
 from seac_jax.policy import LoadedPolicy, load
-from seac_jax.rollout import reset_batch, run_episodes, summarize
+from seac_jax.rollout import EvalMetrics, reset_batch, run_episodes, summarize
 
 
 def policy_path(target: str) -> str:
@@ -38,17 +38,23 @@ def env_for(policy: LoadedPolicy) -> PointMassEnv:
     return PointMassEnv(EnvParams(**fields), fixed_duration=policy.meta["fixed_duration"])
 
 
-def evaluate_policy(policy: LoadedPolicy, episodes: int, seed: int) -> dict:
-    """Deterministic episodes on fresh tasks drawn from ``seed``; returns the summary."""
+def outcomes(policy: LoadedPolicy, episodes: int, seed: int) -> EvalMetrics:
+    """Per-task outcomes (NumPy arrays) of deterministic episodes on fresh tasks drawn from ``seed``."""
     env = env_for(policy)
     metrics = jax.jit(lambda key: run_episodes(env, policy.jax_act, key, episodes))(jax.random.key(seed))
-    out = summarize(metrics)
+    return jax.tree.map(np.asarray, metrics)
+
+
+def evaluate_policy(policy: LoadedPolicy, episodes: int, seed: int) -> dict:
+    """Deterministic episodes on fresh tasks drawn from ``seed``; returns the summary."""
+    out = summarize(outcomes(policy, episodes, seed))
     out.update(decision_flops=policy.decision_flops, param_bytes=policy.param_bytes, seed=seed)
     return out
 
 
 def traces(policy: LoadedPolicy, count: int, seed: int) -> list[dict]:
-    """Per-step positions, durations and forces of ``count`` episodes (tasks from ``seed``)."""
+    """Per-step positions (at each step's end), durations and forces of ``count`` episodes
+    (tasks from ``seed``), with the world's and the discs' sizes (what ``seac_jax.plot.episode`` draws)."""
     env = env_for(policy)
     states = reset_batch(env, jax.random.key(seed), count)
     max_steps = env.params.max_steps
@@ -62,11 +68,15 @@ def traces(policy: LoadedPolicy, count: int, seed: int) -> list[dict]:
     start = np.asarray(states.pipeline_state.pos)
     goal, obstacle = np.asarray(states.pipeline_state.goal), np.asarray(states.pipeline_state.obstacle)
     pos, dur, force, done, was_done = map(np.asarray, (pos, dur, force, done, was_done))
+    p = env.params
+    sizes = dict(world_half_size=p.world_half_size, goal_radius=p.goal_radius, obstacle_radius=p.obstacle_radius,
+                 max_duration=p.max_duration)
     out = []
     for i in range(count):
         live = was_done[:, i] < 0.5  # steps taken before the episode had ended
         out.append(
             dict(
+                **{k: float(v) for k, v in sizes.items()},
                 start=start[i].tolist(),
                 goal=goal[i].tolist(),
                 obstacle=obstacle[i].tolist(),

@@ -25,6 +25,7 @@ from seac_jax.configs import Config
 from seac_jax.learning_curve import first_reaching
 from seac_jax.loop import FINAL_EVAL_EPISODES, final_evaluation, train
 from seac_jax.members import Members, Sweep
+from seac_jax.rollout import EvalMetrics
 from seac_jax.run_dir import POLICIES_DIR, RESULTS_FILE
 
 
@@ -41,6 +42,8 @@ class Experiment:
     """The training loop's log lines (per-member lists with members)."""
     table: list[dict]
     """One row per member: seed, swept values, the final evaluation, time to 95% / 99%."""
+    outcomes: EvalMetrics
+    """Per-task results of the final evaluation (NumPy; a leading member axis with members)."""
 
     def state(self, i: int = 0):
         """The train state of member ``i``."""
@@ -91,9 +94,9 @@ def run(
     members = Members.of(config, seeds, sweep) if several else None
     states, history = train(config, seeds=seeds, sweep=sweep, **train_kwargs)
     t0 = time.perf_counter()
-    final = final_evaluation(config, states, episodes, members)
+    final, per_task = final_evaluation(config, states, episodes, members, per_task=True)
     table = results_table(config, members, history, final, time.perf_counter() - t0)
-    return Experiment(config, members, states, history, table)
+    return Experiment(config, members, states, history, table, per_task)
 
 
 def write_results(run_dir: str, ex: Experiment) -> list[str]:

@@ -27,7 +27,7 @@ from seac_jax.plan import step_plan
 from seac_jax.programs import programs_for, run_keys
 from seac_jax.resume import restore_compatible
 from seac_jax.rollout import summarize
-from seac_jax.run_dir import CHECKPOINT_DIR, clear_run, holds_run, write_members, write_run_config
+from seac_jax.run_dir import CHECKPOINT_DIR, METRICS_FILE, clear_run, holds_run, write_members, write_run_config
 from seac_jax.sinks import Callback, MetricsFile, ProgressBar, Sink
 
 FINAL_EVAL_EPISODES = 1000
@@ -182,7 +182,7 @@ def train(
         write_members(run_dir, members.to_json() if vmapped else None)
     sinks = list(sinks)
     if run_dir is not None:
-        sinks.append(MetricsFile(os.path.join(run_dir, "metrics.jsonl"), members))
+        sinks.append(MetricsFile(os.path.join(run_dir, METRICS_FILE), members))
     if progress:
         sinks.append(ProgressBar(config.total_steps))
     if log is not None:
@@ -252,7 +252,8 @@ def train(
     return state, history
 
 
-def final_evaluation(config: Config, state, episodes: int = FINAL_EVAL_EPISODES, members: Members | None = None) -> dict:
+def final_evaluation(config: Config, state, episodes: int = FINAL_EVAL_EPISODES, members: Members | None = None,
+                     per_task: bool = False):
     """Deterministic evaluation on fresh tasks from a key used nowhere else.
 
     The key depends on the seed only, so runs of different algorithms with one seed are
@@ -261,7 +262,8 @@ def final_evaluation(config: Config, state, episodes: int = FINAL_EVAL_EPISODES,
     alone). The run's own evaluation program plays ``config.eval_episodes`` tasks at a
     time, so nothing new compiles: one batch from the key itself when it holds
     ``episodes`` tasks, else batch i from the i-th of the key's splits, cut to
-    ``episodes``. Returns numbers, or per-member lists of them.
+    ``episodes``. Returns numbers, or per-member lists of them; with ``per_task``, also
+    the per-task ``EvalMetrics`` (NumPy, a leading member axis with ``members``).
     """
     vmapped = members is not None
     evaluate = programs_for(config, members).evaluate
@@ -280,4 +282,4 @@ def final_evaluation(config: Config, state, episodes: int = FINAL_EVAL_EPISODES,
         keys = batch_keys(config.seed)
     parts = [jax.tree.map(np.asarray, evaluate(state, batch_key, hp)) for batch_key in keys]
     metrics = jax.tree.map(lambda *xs: np.concatenate(xs, axis=-1)[..., :episodes], *parts)
-    return _evaluation(metrics, vmapped)
+    return (_evaluation(metrics, vmapped), metrics) if per_task else _evaluation(metrics, vmapped)

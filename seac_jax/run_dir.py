@@ -9,6 +9,8 @@ import shutil
 from seac_jax.configs import Config, config_from_json
 
 CHECKPOINT_DIR = "checkpoints"
+METRICS_FILE = "metrics.jsonl"
+"""One JSON line per evaluation (per member and evaluation for a run of several)."""
 MEMBERS_FILE = "members.json"
 """The seeds and sweep of a run of several members (``Members.to_json()``)."""
 RESULTS_FILE = "results.csv"
@@ -17,7 +19,7 @@ POLICIES_DIR = "policies"
 """A run of several members' exported policies, one file per member."""
 TENSORBOARD_DIR = "tensorboard"
 # What a run writes into its dir (removed by overwrite; their presence means "a run is here").
-RUN_FILES = ("config.json", MEMBERS_FILE, "metrics.jsonl", "final_eval.json", "policy.npz", RESULTS_FILE)
+RUN_FILES = ("config.json", MEMBERS_FILE, METRICS_FILE, "final_eval.json", "policy.npz", RESULTS_FILE)
 RUN_DIRS = (CHECKPOINT_DIR, POLICIES_DIR, TENSORBOARD_DIR)
 
 

@@ -15,9 +15,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from seac_jax.plot.labels import setting_label
+from seac_jax.run_dir import MEMBERS_FILE, METRICS_FILE
 
-METRICS_FILE = "metrics.jsonl"
-MEMBERS_FILE = "members.json"
 # Keys of a log line that say where it was taken or by whom, not what was measured.
 POSITION_KEYS = ("env_steps", "updates", "wall_time")
 MEMBER_KEYS = ("member", "seed")
