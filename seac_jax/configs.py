@@ -348,6 +348,10 @@ def preset(name: str, algo: str, **overrides) -> Config:
     if name not in PRESET_NAMES:
         raise ValueError(f"preset={name!r} is not one of {list(PRESET_NAMES)}")
     algo_spec = spec(algo)
+    names = {f.name for f in dataclasses.fields(algo_spec.config_class)} - {"algo"}
+    unknown = sorted(set(overrides) - names)
+    if unknown:
+        raise ValueError(f"unknown config fields {unknown} for algo={algo!r}; valid ones: {sorted(names)}")
     num_envs = overrides.get("num_envs", CommonConfig.num_envs)
     values = PRESETS[(name, algo_spec.family)](num_envs) | overrides
     return algo_spec.config_class(algo=algo, **values)

@@ -212,8 +212,25 @@ class PointMassEnv(Env):
         info = {"truncation": zero, "final_obs": obs}
         return State(s, obs, zero, zero, metrics, info)
 
+    def check_inputs(self, state: State, action) -> None:
+        """ValueError/TypeError for an action or state of the wrong shape or dtype (one env's)."""
+        action = jnp.asarray(action) if not hasattr(action, "shape") else action
+        layout = "(duration, force_x, force_y)" if self.fixed_duration is None else "(force_x, force_y)"
+        pos_shape = jnp.shape(state.pipeline_state.pos)
+        if pos_shape != (2,):
+            raise ValueError(
+                f"env.step got a batched state (pos of shape {pos_shape}): it steps one env; "
+                "for a batch use jax.vmap(env.step) (or jax.vmap(env.reset) for the states)"
+            )
+        if not (jnp.issubdtype(action.dtype, jnp.floating) or jnp.issubdtype(action.dtype, jnp.integer)):
+            raise TypeError(f"action dtype {action.dtype} is not a real number type; actions are float32 in [-1, 1]")
+        if action.shape != (self.action_size,):
+            batch = " (a batch of actions? use jax.vmap(env.step))" if action.ndim > 1 else ""
+            raise ValueError(f"action of shape {action.shape}: this env takes shape ({self.action_size},) = {layout}{batch}")
+
     def step(self, state: State, action: jax.Array) -> State:
         """Apply one action; a finished task (done == 1) is left unchanged."""
+        self.check_inputs(state, action)
         s: EnvState = state.pipeline_state
         duration, force = self.action_to_command(action)
         out = simulate_step(self.params, s.pos, s.vel, force, duration, s.goal, s.obstacle)
