@@ -55,3 +55,13 @@ def test_an_old_config_json_with_substeps_still_reads():
     del old["env"]
     old["substeps"] = 3
     assert config_from_json(old).env.substeps == 3
+
+
+def test_the_gymnasium_adapter_names_a_bad_constant():
+    gymnasium = pytest.importorskip("gymnasium")
+    import seac_jax  # noqa: F401  (registers the ids)
+
+    with pytest.raises(ValueError, match=r"unknown env constants \['weight'\]; EnvParams has \['world_half_size'"):
+        gymnasium.make("seac_jax/PointMass-v0", weight=1.0)
+    with pytest.raises(ValueError, match="bad env constant: mass=-1.0 must be a finite number > 0"):
+        gymnasium.make("seac_jax/PointMass-v0", mass=-1.0)

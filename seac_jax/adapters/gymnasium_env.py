@@ -21,6 +21,8 @@ that differ only in them share one compiled program.
 
 from __future__ import annotations
 
+import dataclasses
+
 import gymnasium
 import jax
 import jax.numpy as jnp
@@ -45,7 +47,14 @@ _INFO_TYPES: dict[str, type] = {
 def make_core_env(params: EnvParams | None, fixed_duration: float | None, constants: dict) -> PointMassEnv:
     """The JAX env an adapter steps: ``params`` (default ``EnvParams()``) with ``constants`` replaced."""
     params = EnvParams() if params is None else params
-    return PointMassEnv(params.replace(**constants) if constants else params, fixed_duration)
+    names = [f.name for f in dataclasses.fields(EnvParams)]
+    unknown = sorted(set(constants) - set(names))
+    if unknown:
+        raise ValueError(f"unknown env constants {unknown}; EnvParams has {names}")
+    params = params.replace(**constants) if constants else params
+    if (issue := params.problem()) is not None:
+        raise ValueError(f"bad env constant: {issue}")
+    return PointMassEnv(params, fixed_duration)
 
 
 # One env object per action layout: the jitted programs take it as a static argument
