@@ -241,6 +241,15 @@ def numeric_leaves(tree):
     return out
 
 
+def assert_close_leaves(a, b):
+    """Discrete leaves (keys, counters, flags) equal, floats to float32 round-off (batched physics vs one body)."""
+    for x, y in zip(numeric_leaves(a), numeric_leaves(b), strict=True):
+        if np.issubdtype(x.dtype, np.floating):
+            np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-5)
+        else:
+            np.testing.assert_array_equal(x, y)
+
+
 def test_jit_vmap_step_equals_python_loop():
     keys = jax.random.split(jax.random.key(4), 6)
     states = jax.vmap(ENV.reset)(keys)

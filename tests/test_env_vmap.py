@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from seac_jax.env import EnvParams, PointMassEnv, simulate_step_batch
-from tests.test_env import ENV, STEP, numeric_leaves
+from tests.test_env import ENV, STEP, assert_close_leaves, numeric_leaves
 
 N = 512  # over 128: the gathered path
 
@@ -30,15 +30,6 @@ def _crowded(n=N, seed=3):
         obstacle=jnp.asarray(rng.uniform(-0.3, 0.3, (n, 2)), jnp.float32),
     )
     return s.replace(pipeline_state=ps), jnp.asarray(rng.uniform(-1, 1, (n, 3)), jnp.float32)
-
-
-def _assert_close(a, b):
-    """Discrete leaves (keys, counters, flags) equal, floats to float32 round-off."""
-    for x, y in zip(numeric_leaves(a), numeric_leaves(b)):
-        if np.issubdtype(x.dtype, np.floating):
-            np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-5)
-        else:
-            np.testing.assert_array_equal(x, y)
 
 
 def test_vmapped_step_is_the_batched_physics_and_the_one_instance_result():
@@ -59,7 +50,7 @@ def test_vmapped_step_is_the_batched_physics_and_the_one_instance_result():
     for x, y in zip(numeric_leaves(batched), numeric_leaves(jax.jit(by_hand)(s, actions))):
         np.testing.assert_array_equal(x, y)
     rows = [STEP(jax.tree.map(lambda x: x[i], s), actions[i]) for i in range(N)]
-    _assert_close(jax.tree.map(lambda *xs: jnp.stack(xs), *rows), batched)
+    assert_close_leaves(jax.tree.map(lambda *xs: jnp.stack(xs), *rows), batched)
 
 
 @pytest.mark.slow
@@ -68,7 +59,7 @@ def test_nested_vmap_runs_as_one_batch():
     flat = jax.jit(jax.vmap(ENV.step))(s, actions)
     split = jax.tree.map(lambda x: x.reshape(2, N // 2, *x.shape[1:]), (s, actions))
     nested = jax.jit(jax.vmap(jax.vmap(ENV.step)))(*split)
-    _assert_close(flat, jax.tree.map(lambda x: x.reshape(N, *x.shape[2:]), nested))
+    assert_close_leaves(flat, jax.tree.map(lambda x: x.reshape(N, *x.shape[2:]), nested))
 
 
 @pytest.mark.slow
@@ -84,4 +75,4 @@ def test_a_sweep_over_env_constants_equals_each_setting_alone():
     # batched physics of a single env, compiled once for both settings.
     alone = jax.jit(step_with)
     for i, mu in enumerate(frictions):
-        _assert_close(alone(mu, s, actions), jax.tree.map(lambda x: x[i], swept))
+        assert_close_leaves(alone(mu, s, actions), jax.tree.map(lambda x: x[i], swept))

@@ -9,7 +9,7 @@ import numpy as np
 
 from seac_jax.adapters.gymnax import Box, GymnaxPointMass
 from seac_jax.env import EnvParams, PointMassEnv
-from tests.test_env import numeric_leaves
+from tests.test_env import assert_close_leaves
 
 # The adapter tests' constants (the other files import them, so that equal programs
 # come from the session's compilation cache): big discs and short episodes give goals,
@@ -25,15 +25,6 @@ CORE_STEP = jax.jit(CORE.step)
 CORE_RESET = jax.jit(CORE.reset)
 # Row i of a batched pytree; i traced, so one program serves every row.
 ROW = jax.jit(lambda tree, i: jax.tree.map(lambda x: x[i], tree))
-
-
-def _assert_close(a, b):
-    """Discrete leaves equal, floats to float32 round-off (batched physics vs one body)."""
-    for x, y in zip(numeric_leaves(a), numeric_leaves(b)):
-        if np.issubdtype(x.dtype, np.floating):
-            np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-5)
-        else:
-            np.testing.assert_array_equal(x, y)
 
 
 def test_spaces_and_default_params():
@@ -58,7 +49,7 @@ def test_reset_and_step_are_our_own_then_auto_reset_from_the_step_key():
     obs, state = RESET(key, P)
     ref = CORE_RESET(key)
     np.testing.assert_array_equal(obs, ref.obs)
-    _assert_close(state, ref.pipeline_state)
+    assert_close_leaves(state, ref.pipeline_state)
     actions = jax.random.uniform(jax.random.key(4), (3 * P.max_steps, 3), jnp.float32, -1.0, 1.0)
     ends = 0
     for i, action in enumerate(actions):
@@ -75,7 +66,7 @@ def test_reset_and_step_are_our_own_then_auto_reset_from_the_step_key():
             ends += 1
             ref = CORE_RESET(jax.random.split(step_key)[1])
         np.testing.assert_allclose(obs, ref.obs, rtol=1e-6, atol=1e-6)
-        _assert_close(state, ref.pipeline_state)
+        assert_close_leaves(state, ref.pipeline_state)
     assert ends >= 3
 
 
@@ -95,7 +86,7 @@ def test_vmap_over_tasks_equals_one_task_at_a_time():
         out = batched(keys, states, actions, P)
         for i in range(N):
             row = STEP(keys[i], ROW(states, i), actions[i], P)
-            _assert_close(ROW(out, i), row)
+            assert_close_leaves(ROW(out, i), row)
         flags.append(np.asarray(out[3]) | np.asarray(out[4]))
         states = out[1]
         keys = jax.vmap(lambda k: jax.random.split(k)[0])(keys)
@@ -110,7 +101,7 @@ def test_vmap_over_env_constants():
     for i in range(N):
         row_params = P.replace(mass=float(masses[i]))  # a Python float, as in P: one program
         row = STEP(keys[i], ROW(states, i), actions[i], row_params)
-        _assert_close(ROW(out, i), row)
+        assert_close_leaves(ROW(out, i), row)
     # The constants mattered: the same task and action under another mass went elsewhere.
     same = STEP(keys[0], ROW(states, 0), actions[0], P.replace(mass=float(masses[-1])))
     assert not np.allclose(np.asarray(out[5]["final_obs"][0]), np.asarray(same[5]["final_obs"]))
