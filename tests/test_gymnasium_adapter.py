@@ -97,7 +97,7 @@ def test_make_passes_params_and_single_constants():
     # A single constant overrides the same field of params.
     assert gymnasium.make(ELASTIC, params=P, mass=9.0).unwrapped.core.params == P.replace(mass=9.0)
     assert gymnasium.make_vec(ELASTIC, num_envs=2, params=P, mass=9.0).core.params == P.replace(mass=9.0)
-    with pytest.raises(TypeError):
+    with pytest.raises(ValueError, match=r"unknown env constants \['no_such_constant'\]; EnvParams has"):
         gymnasium.make(ELASTIC, no_such_constant=1.0)
 
 
