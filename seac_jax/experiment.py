@@ -55,8 +55,16 @@ class Experiment:
 
     def curve(self, i: int = 0) -> list[dict]:
         """Member ``i``'s evaluations: env_steps, wall_time and the evaluation summary."""
-        lines = self.history if self.members is None else [self.members.split(line)[i] for line in self.history]
+        lines = member_lines(self.history, self.members)[i]
         return [{"env_steps": ln["env_steps"], "wall_time": ln["wall_time"], **ln["eval"]} for ln in lines]
+
+
+def member_lines(history: list[dict], members: Members | None) -> list[list[dict]]:
+    """Each member's log lines (every line split once; a plain run is one member)."""
+    if members is None:
+        return [history]
+    rows = [members.split(line) for line in history]
+    return [[row[i] for row in rows] for i in range(len(members))]
 
 
 def results_table(config: Config, members: Members | None, history: list[dict], final: dict,
@@ -64,10 +72,9 @@ def results_table(config: Config, members: Members | None, history: list[dict], 
     """One row per member: its seed and setting, the final evaluation and when it reached 95% / 99%."""
     labels = [{"seed": config.seed}] if members is None else members.labels()
     rows = []
-    for i, label in enumerate(labels):
+    for i, (label, lines) in enumerate(zip(labels, member_lines(history, members), strict=True)):
         row = dict(label)
         row.update({k: (v if members is None else v[i]) for k, v in final.items()})
-        lines = history if members is None else [members.split(line)[i] for line in history]
         curve = [ln["eval"] | {"wall_time": ln["wall_time"]} for ln in lines]
         row.update(
             time_to_95=first_reaching(curve, 0.95),
