@@ -1,4 +1,4 @@
-"""Every shell command shown in README.md and docs/*.md runs, and the generated doc tables match the code.
+"""Every shell command shown in README.md and docs/*.md runs.
 
 A shell command is a line of a fenced block marked ``bash``, ``sh``, ``shell`` or ``console``
 (in ``console`` blocks, the lines that start with ``$``), with ``\\``-continued lines joined and
@@ -27,13 +27,12 @@ too.
 are executed by their own tests): each is parsed and its imports are executed, so a renamed
 module or function fails here.
 
-The tables between ``<!-- generated: NAME -->`` and ``<!-- end generated: NAME -->`` in the
-docs are made by the functions in ``GENERATED`` from the dataclasses themselves (fields,
-defaults, presets, field docstrings); the test fails when a page's table differs, e.g. after a
-field was added. ``python -m tests.doc_tables --write`` rewrites them.
+Modules whose commands another test already runs are in ``SKIPPED_MODULES`` (the report:
+``tests/test_report.py``). The generated doc tables are checked by ``tests/test_doc_tables.py``.
 
-The command tests are ``slow`` (tiny training runs, the report's ``--tiny`` run and the benchmarks:
-about 40 minutes together on the 2-core CPU); the rest take seconds and run in the default pass.
+The command tests are ``slow`` and ``docs_commands`` (tiny training runs and the benchmarks:
+~25 min together on the 2-core CPU, so ``.ci/run`` leaves them out); the rest take seconds
+and run in the default pass.
 """
 
 from __future__ import annotations
@@ -431,7 +430,8 @@ class PageRunner:
 
     @staticmethod
     def _runnable(command: Command) -> bool:
-        return command.text not in SKIPPED and command.problem is None and not command.fresh_dir
+        return (command.text not in SKIPPED and command.problem is None and not command.fresh_dir
+                and _module(shlex.split(command.text)) not in SKIPPED_MODULES)
 
 
 @pytest.fixture(scope="module")
@@ -468,6 +468,9 @@ def test_every_skipped_command_is_still_shown():
     shown = {c.text for c in COMMANDS}
     stale = sorted(set(SKIPPED) - shown)
     assert not stale, f"SKIPPED names commands no page shows any more (remove them): {stale}"
+    modules = {_module(shlex.split(c.text)) for c in COMMANDS}
+    stale_modules = sorted(set(SKIPPED_MODULES) - modules)
+    assert not stale_modules, f"SKIPPED_MODULES names modules no page runs any more (remove them): {stale_modules}"
 
 
 def test_the_pages_show_commands():
