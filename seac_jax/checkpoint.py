@@ -27,6 +27,8 @@ import jax
 import numpy as np
 import orbax.checkpoint as ocp
 
+from seac_jax.data_parallel import host_value
+
 FORMAT = "seac_jax.checkpoint/1"
 
 
@@ -46,9 +48,11 @@ def to_host(tree: Any) -> Any:
     """Host copies of every leaf, typed PRNG keys replaced by their uint32 key data.
 
     The copies are owned by the caller, so the device buffers may be donated while an
-    asynchronous save is still writing them.
+    asynchronous save is still writing them. Arrays split over several processes' devices
+    are gathered, so every process holds (and a checkpoint stores) the whole state,
+    whatever the layout it was trained in.
     """
-    return jax.tree.map(lambda x: np.array(jax.random.key_data(x) if _is_key(x) else x, copy=True), tree)
+    return jax.tree.map(lambda x: np.array(host_value(jax.random.key_data(x) if _is_key(x) else x), copy=True), tree)
 
 
 def from_host(tree: Any, template: Any) -> Any:
@@ -127,6 +131,10 @@ class RunCheckpointer:
         if not isinstance(keep, int) or keep < 1:
             raise ValueError(f"keep={keep!r} must be a positive integer")
         self.directory = os.path.abspath(directory)
+        # orbax's background writer synchronises the processes of a multi-process run while
+        # the next chunk's collectives run: their order differs between processes and they
+        # deadlock, so there the save finishes before training goes on.
+        asynchronous = asynchronous and jax.process_count() == 1
         options = ocp.CheckpointManagerOptions(
             max_to_keep=keep, enable_async_checkpointing=asynchronous, create=True
         )

@@ -19,7 +19,8 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-_AXIS = "envs"
+ENV_AXIS = "envs"
+"""The name of the mesh axis envs (and data-parallel batches) are split along."""
 
 
 def use_cpu_cores(count: int | None = None) -> int:
@@ -44,7 +45,7 @@ def env_mesh(num_devices: int | None = None) -> Mesh:
     n = len(devices) if num_devices is None else num_devices
     if not 1 <= n <= len(devices):
         raise ValueError(f"num_devices must be in [1, {len(devices)}] (the local devices), got {n}")
-    return Mesh(np.asarray(devices[:n]), (_AXIS,))
+    return Mesh(np.asarray(devices[:n]), (ENV_AXIS,))
 
 
 def shard_envs(tree, mesh: Mesh):
@@ -53,7 +54,7 @@ def shard_envs(tree, mesh: Mesh):
     for leaf in jax.tree.leaves(tree):
         if leaf.ndim == 0 or leaf.shape[0] % n:
             raise ValueError(f"every leaf must lead with an env axis divisible by {n} devices, got shape {leaf.shape}")
-    return jax.device_put(tree, NamedSharding(mesh, P(_AXIS)))
+    return jax.device_put(tree, NamedSharding(mesh, P(ENV_AXIS)))
 
 
 def over_devices(fn: Callable, mesh: Mesh, donate: bool = False) -> Callable:
@@ -68,4 +69,4 @@ def over_devices(fn: Callable, mesh: Mesh, donate: bool = False) -> Callable:
     # replication checker would have to be told are per-device; rows never mix anyway.
     if mesh.devices.size == 1:
         return jax.jit(fn, donate_argnums=donate_argnums)
-    return jax.jit(jax.shard_map(fn, mesh=mesh, in_specs=P(_AXIS), out_specs=P(_AXIS), check_vma=False), donate_argnums=donate_argnums)
+    return jax.jit(jax.shard_map(fn, mesh=mesh, in_specs=P(ENV_AXIS), out_specs=P(ENV_AXIS), check_vma=False), donate_argnums=donate_argnums)

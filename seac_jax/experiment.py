@@ -101,7 +101,8 @@ def run(
     members = Members.of(config, seeds, sweep) if several else None
     states, history = train(config, seeds=seeds, sweep=sweep, **train_kwargs)
     t0 = time.perf_counter()
-    final, per_task = final_evaluation(config, states, episodes, members, per_task=True)
+    final, per_task = final_evaluation(config, states, episodes, members, per_task=True,
+                                       devices=train_kwargs.get("devices", 1))
     table = results_table(config, members, history, final, time.perf_counter() - t0)
     return Experiment(config, members, states, history, table, per_task)
 

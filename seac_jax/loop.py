@@ -22,6 +22,8 @@ import numpy as np
 from seac_jax import compilation_cache as cache
 from seac_jax.checkpoint import RunCheckpointer
 from seac_jax.configs import Config
+from seac_jax.data_parallel import host_value, layout_problem, to_host
+from seac_jax.distributed import is_primary
 from seac_jax.members import Members, Sweep
 from seac_jax.plan import step_plan
 from seac_jax.programs import programs_for, run_keys
@@ -82,21 +84,21 @@ def stop_requests():
 
 def _per_seed(tree, vmapped: bool):
     """Host values: floats of one seed, or lists over the seeds."""
-    return jax.tree.map(lambda x: np.asarray(x).tolist() if vmapped else float(np.asarray(x)), tree)
+    return jax.tree.map(lambda x: host_value(x).tolist() if vmapped else float(host_value(x)), tree)
 
 
 def _evaluation(metrics, vmapped: bool) -> dict:
     """The evaluation summary: numbers, or per-seed lists of them."""
+    host = to_host(metrics)
     if not vmapped:
-        return summarize(metrics)
-    host = jax.tree.map(np.asarray, metrics)
+        return summarize(host)
     seeds = [summarize(jax.tree.map(lambda x, i=i: x[i], host)) for i in range(host.reached_goal.shape[0])]
     return {name: [s[name] for s in seeds] for name in seeds[0]}
 
 
 def _first(x) -> int:
     """A counter of the state (seed 0's when vmapped)."""
-    return int(np.asarray(x).reshape(-1)[0])
+    return int(host_value(x).reshape(-1)[0])
 
 
 def train(
@@ -114,6 +116,7 @@ def train(
     budget_s: float | None = None,
     sinks: Sequence[Sink] = (),
     compilation_cache: bool = True,
+    devices: int = 1,
 ):
     """Train one agent (or one per seed in ``seeds`` and setting of ``sweep``, vmapped in one
     program: see ``seac_jax.members``); returns (final state, log lines).
@@ -130,13 +133,15 @@ def train(
     ``resume`` or ``overwrite``. ``budget_s`` stops at the first evaluation after that many
     seconds (the history then ends before the plan's last env step). Programs are loaded
     from and saved to JAX's persistent compilation cache (``seac_jax.compilation_cache``)
-    unless ``compilation_cache`` is False.
+    unless ``compilation_cache`` is False. ``devices`` > 1 trains data-parallel over the
+    first that many of ``jax.devices()`` (``seac_jax.data_parallel``).
     """
     config.validate()
     if run_dir is not None and not resume and holds_run(run_dir):
         if not overwrite:
             raise FileExistsError(f"{run_dir} already holds a run; pass resume=True or overwrite=True")
-        clear_run(run_dir)
+        if is_primary():
+            clear_run(run_dir)
     if checkpoint_every is not None and (not isinstance(checkpoint_every, int) or checkpoint_every < 0):
         raise ValueError(f"checkpoint_every={checkpoint_every!r} must be an integer >= 0 or None")
     if resume and (run_dir is None or checkpoint_every is None):
@@ -148,9 +153,12 @@ def train(
     layout = members.member_seeds() if vmapped else config.seed
     if compilation_cache:
         cache.enable()
-    programs = programs_for(config, members)
+    problem = layout_problem(config.num_envs, devices, len(members) if vmapped else None)
+    if problem is not None:
+        raise ValueError(problem)
+    programs = programs_for(config, members, devices)
     plan = step_plan(config)
-    hp = members.hyperparams(config)[0] if vmapped else config.hyperparams()
+    hp = programs.layout.replicate(members.hyperparams(config)[0] if vmapped else config.hyperparams())
 
     checkpointer = None
     if run_dir is not None and checkpoint_every is not None:
@@ -161,7 +169,7 @@ def train(
             restored = restore_compatible(config, layout, checkpointer, report,
                                           members.to_json() if vmapped else None)
         if restored is not None:
-            state, eval_key = restored.payload["train_state"], restored.payload["eval_key"]
+            state, eval_key = programs.layout.state(restored.payload["train_state"]), restored.payload["eval_key"]
             done = int(restored.meta["done_iters"])
             history: list[dict] = list(restored.meta["history"])
             start -= float(restored.meta["wall_time"])
@@ -170,20 +178,21 @@ def train(
             if resume:
                 report(f"no checkpoint to resume in {run_dir}; starting from the beginning")
             train_key, eval_key = run_keys(layout)
-            state = programs.warmup(programs.init(train_key, hp), hp)
+            state = programs.warmup(programs.init(programs.layout.replicate(train_key), hp), hp)
             done, history = 0, []
     except BaseException:
         if checkpointer is not None:
             checkpointer.close()
         raise
 
-    if run_dir is not None:
+    primary = is_primary()  # with several processes, only process 0 writes files and shows progress
+    if run_dir is not None and primary:
         write_run_config(run_dir, config)
         write_members(run_dir, members.to_json() if vmapped else None)
-    sinks = list(sinks)
-    if run_dir is not None:
+    sinks = list(sinks) if primary else []
+    if run_dir is not None and primary:
         sinks.append(MetricsFile(os.path.join(run_dir, METRICS_FILE), members))
-    if progress:
+    if progress and primary:
         sinks.append(ProgressBar(config.total_steps))
     if log is not None:
         sinks.append(Callback(log))
@@ -213,7 +222,7 @@ def train(
                 jax.block_until_ready(state)
                 chunk_s = time.perf_counter() - t0
                 done += n
-                bad = np.asarray(state.bad_update)
+                bad = host_value(state.bad_update)
                 if (bad >= 0).any():
                     raise NonFiniteLossError(
                         f"non-finite loss or parameters at gradient update {int(bad.max())} "
@@ -227,7 +236,7 @@ def train(
                     "env_steps_per_s": n * plan.steps_per_iteration / chunk_s,
                     "updates_per_s": (_first(state.updates) - updates_before) / chunk_s,
                     **_per_seed(metrics._asdict(), vmapped),
-                    "eval": _evaluation(programs.evaluate(state, keys, hp), vmapped),
+                    "eval": _evaluation(programs.evaluate(state, programs.layout.replicate(keys), hp), vmapped),
                 }
                 history.append(line)
                 for sink in opened:
@@ -253,7 +262,7 @@ def train(
 
 
 def final_evaluation(config: Config, state, episodes: int = FINAL_EVAL_EPISODES, members: Members | None = None,
-                     per_task: bool = False):
+                     per_task: bool = False, devices: int = 1):
     """Deterministic evaluation on fresh tasks from a key used nowhere else.
 
     The key depends on the seed only, so runs of different algorithms with one seed are
@@ -263,11 +272,12 @@ def final_evaluation(config: Config, state, episodes: int = FINAL_EVAL_EPISODES,
     time, so nothing new compiles: one batch from the key itself when it holds
     ``episodes`` tasks, else batch i from the i-th of the key's splits, cut to
     ``episodes``. Returns numbers, or per-member lists of them; with ``per_task``, also
-    the per-task ``EvalMetrics`` (NumPy, a leading member axis with ``members``).
+    the per-task ``EvalMetrics`` (NumPy, a leading member axis with ``members``). ``devices``:
+    as the run was trained (its programs are reused).
     """
     vmapped = members is not None
-    evaluate = programs_for(config, members).evaluate
-    hp = members.hyperparams(config)[0] if vmapped else config.hyperparams()
+    programs = programs_for(config, members, devices)
+    hp = programs.layout.replicate(members.hyperparams(config)[0] if vmapped else config.hyperparams())
     batches = -(-episodes // config.eval_episodes)
 
     def batch_keys(seed: int) -> list[jax.Array]:
@@ -280,6 +290,6 @@ def final_evaluation(config: Config, state, episodes: int = FINAL_EVAL_EPISODES,
                 for b in range(batches)]
     else:
         keys = batch_keys(config.seed)
-    parts = [jax.tree.map(np.asarray, evaluate(state, batch_key, hp)) for batch_key in keys]
+    parts = [to_host(programs.evaluate(state, programs.layout.replicate(batch_key), hp)) for batch_key in keys]
     metrics = jax.tree.map(lambda *xs: np.concatenate(xs, axis=-1)[..., :episodes], *parts)
     return (_evaluation(metrics, vmapped), metrics) if per_task else _evaluation(metrics, vmapped)

@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import State
 
+from seac_jax.data_parallel import per_device
 from seac_jax.env import EnvParams, PointMassEnv, auto_reset_batch
 from seac_jax.trace_cache import trace_cache
 from seac_jax.types import Transition
@@ -26,10 +27,13 @@ def reset_batch(env: PointMassEnv, key: jax.Array, num_envs: int) -> State:
 def env_step_batch(env: PointMassEnv, params: EnvParams, states: State, actions: jax.Array) -> tuple[State, Transition]:
     """Step every env (at the constants ``params``, which may be traced) with auto-reset and
     return the transitions it produced."""
-    env = env.with_params(params)
-    # While training, up to half of the envs finish in a step (SEAC tasks take ~2 steps);
-    # they are reset in chunks of half the batch, the other envs are not.
-    nxt = auto_reset_batch(env, states, actions, max_resets=states.done.shape[0] // 2)
+    def step(params, states, actions):
+        # While training, up to half of the envs finish in a step (SEAC tasks take ~2 steps);
+        # they are reset in chunks of half the batch, the other envs are not.
+        return auto_reset_batch(env.with_params(params), states, actions, max_resets=states.done.shape[0] // 2)
+
+    # With several devices each steps (and resets) its own envs.
+    nxt = per_device(step, (False, True, True))(params, states, actions)
     truncated = nxt.info["truncation"]
     transition = Transition(
         obs=states.obs,
@@ -62,7 +66,6 @@ def run_episodes(env: PointMassEnv, act: Callable[[jax.Array], jax.Array], key: 
     (``env.step`` is a no-op once done), so the loop stops as soon as all are done.
     ``jax.vmap(env.step)`` computes the physics's rare costly parts only where needed.
     """
-    states = reset_batch(env, key, num_episodes)
     max_steps = env.params.max_steps
 
     class Carry(NamedTuple):
@@ -77,8 +80,14 @@ def run_episodes(env: PointMassEnv, act: Callable[[jax.Array], jax.Array], key: 
         nxt = jax.vmap(env.step)(c.states, act(c.states.obs))
         return Carry(nxt, c.returns + nxt.reward, c.t + 1)
 
-    zero = jnp.zeros((num_episodes,), jnp.float32)
-    out = jax.lax.while_loop(cond, body, Carry(states, zero, jnp.zeros((), jnp.int32)))
+    def play(states: State) -> tuple[State, jax.Array]:
+        zero = jnp.zeros(states.done.shape, jnp.float32)
+        out = jax.lax.while_loop(cond, body, Carry(states, zero, jnp.zeros((), jnp.int32)))
+        return out.states, out.returns
+
+    # With several devices each plays its own tasks to their end.
+    final, returns = per_device(play, (True,))(reset_batch(env, key, num_episodes))
+    out = Carry(final, returns, None)
     m = out.states.metrics
     return EvalMetrics(
         reached_goal=m["reached_goal"],

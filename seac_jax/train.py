@@ -16,12 +16,14 @@ per member, and the table is printed. ``--resume``
 continues a run from its newest good checkpoint, bit-identical on CPU to the run never
 interrupted; a dir that holds a run is never trained over without ``--resume`` or
 ``--overwrite``. Exit status: 0 done, 1 non-finite loss, 2 bad input (before anything is
-compiled), 130 stopped by Ctrl-C/SIGTERM after saving a checkpoint.
+compiled), 3 another process of a multi-process run was lost, 130 stopped by Ctrl-C/SIGTERM
+after saving a checkpoint.
 """
 
 from __future__ import annotations
 
 import argparse
+import atexit
 import dataclasses
 import math
 import os
@@ -33,7 +35,9 @@ import tyro
 
 from seac_jax.algos import ALGOS, REGISTRY, spec
 from seac_jax.checkpoint import IncompatibleCheckpointError
+from seac_jax.data_parallel import layout_problem
 from seac_jax.configs import PRESET_NAMES, Config, config_from_json, preset
+from seac_jax.distributed import DEFAULT_HEARTBEAT_TIMEOUT_S, Cluster, is_primary, start
 from seac_jax.experiment import format_table, write_results
 from seac_jax.experiment import run as run_experiment
 from seac_jax.loop import DEFAULT_CHECKPOINT_EVERY, DEFAULT_KEEP, FINAL_EVAL_EPISODES, NonFiniteLossError, TrainingInterrupted
@@ -84,6 +88,20 @@ class RunOptions:
     tensorboard: bool = False
     """Also write TensorBoard event files of every logged number to RUN_DIR/tensorboard/
     (needs tensorboardX: pip install -e ".[tensorboard]")."""
+    devices: int | None = None
+    """Train data-parallel over this many devices of all processes (0: every one; default:
+    1 for one process, every one for several): the envs,
+    their replay and every minibatch are split, the gradients summed; with several seeds or
+    settings whose count the devices divide, whole members go to devices instead. On a CPU
+    each process makes devices / num-processes CPU devices (one per core at most helps)."""
+    coordinator: str | None = None
+    """HOST:PORT of process 0 in a multi-process run (default: $JAX_COORDINATOR_ADDRESS)."""
+    num_processes: int | None = None
+    """Processes taking part (default: $JAX_NUM_PROCESSES, else 1); each runs this same command."""
+    process_id: int | None = None
+    """This process's rank, 0 .. num-processes - 1 (default: $JAX_PROCESS_ID, else 0); 0 writes the files."""
+    heartbeat_timeout: int = DEFAULT_HEARTBEAT_TIMEOUT_S
+    """Seconds after which a silent process counts as dead and the whole run stops."""
 
 
 def _cli_type(config_class: type) -> type:
@@ -189,9 +207,36 @@ def _members(config: Config, run: RunOptions, seed_list: list[int] | None, known
         _error(str(err))
 
 
+def _join(run: RunOptions) -> int:
+    """Start this process's part of the run (before JAX computes anything); the number of
+    devices to train on."""
+    try:
+        cluster = Cluster.from_flags(run.coordinator, run.num_processes, run.process_id, run.heartbeat_timeout)
+    except ValueError as err:
+        _error(str(err))
+    wanted = run.devices if run.devices is not None else (0 if cluster.several else 1)
+    if wanted < 0 or (wanted and wanted % cluster.num_processes):
+        _error(f"--devices {wanted} must be 0 (all) or a positive multiple of the {cluster.num_processes} processes")
+    cpu_devices = os.cpu_count() if wanted == 0 else -(-wanted // cluster.num_processes) if wanted > 1 else None
+    watch = start(cluster, cpu_devices)
+    if watch is not None:
+        atexit.register(watch.finish)
+    import jax
+
+    available = len(jax.devices())
+    devices = wanted or available
+    if devices > available:
+        _error(f"--devices {devices}: JAX sees {available} device(s) ({jax.devices()[0].platform})")
+    return devices
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """CLI entry point; returns the exit status."""
     config, run, members = parse(sys.argv[1:] if argv is None else list(argv))
+    devices = _join(run)
+    problem = layout_problem(config.num_envs, devices, len(members) if members is not None else None)
+    if problem is not None:
+        _error(problem.replace("num_envs=", "--num-envs ").replace(" devices ", " devices (--devices) "))
     layout = members.to_json() if members is not None else None
     run_dir = run.run_dir or default_run_dir(config.algo, config.seed, layout)
     if not run.resume and holds_run(run_dir) and not run.overwrite:
@@ -201,12 +246,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             import tensorboardX  # noqa: F401
         except ImportError:
             _error('--tensorboard needs tensorboardX: pip install -e ".[tensorboard]"')
-    sinks = [TensorBoard(os.path.join(run_dir, TENSORBOARD_DIR), members)] if run.tensorboard else []
+    sinks = [TensorBoard(os.path.join(run_dir, TENSORBOARD_DIR), members)] if run.tensorboard and is_primary() else []
     try:
         ex = run_experiment(
             config, seeds=list(members.seeds) if members else None, sweep=dict(members.sweep) if members else None,
             episodes=FINAL_EVAL_EPISODES, run_dir=run_dir, progress=run.progress, checkpoint_every=run.checkpoint_every,
             keep=run.keep, resume=run.resume, overwrite=run.overwrite, compilation_cache=run.compilation_cache, sinks=sinks,
+            devices=devices,
         )
     except IncompatibleCheckpointError as err:
         print(f"error: cannot resume {run_dir}: {err}", file=sys.stderr)
@@ -221,6 +267,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 130
+    if not is_primary():
+        return 0  # process 0 writes the results
     written = write_results(run_dir, ex)
     if members is None:
         summary = ", ".join(

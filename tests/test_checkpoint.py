@@ -21,8 +21,8 @@ from seac_jax import train as train_module
 from seac_jax.resume import load_checkpoint
 from seac_jax.checkpoint import CorruptCheckpointError, IncompatibleCheckpointError, RunCheckpointer
 from seac_jax.configs import preset
-from seac_jax.algos.ppo import make_ppo
-from seac_jax.algos.sac import make_sac
+from seac_jax.programs import programs_for, run_keys
+from tests.tiny import tiny_config
 
 # A run long enough (~50 chunks of 32 env steps) for a kill to land in its middle.
 LONG = [
@@ -63,16 +63,12 @@ def read_lines(run_dir):
 
 @functools.cache
 def tiny_state(algo):
-    kw = dict(num_envs=8, actor_widths=(16,), critic_widths=(16,), eval_episodes=8, env=EnvParams(substeps=2))
-    if algo in ("seac", "sac"):
-        kw.update(batch_size=16, buffer_size=256, warmup_steps=32, updates_per_step=2)
-        cfg = preset("default", algo, **kw)
-        trainer = make_sac(cfg)
-    else:
-        cfg = preset("default", algo, unroll_length=4, minibatches=2, **kw)
-        trainer = make_ppo(cfg)
-    state = jax.jit(trainer.warmup)(jax.jit(trainer.init)(jax.random.key(5), cfg.hyperparams()), cfg.hyperparams())
-    state, _ = jax.jit(trainer.train_iterations)(state, cfg.hyperparams(), 3)
+    """A state three iterations into a tiny run, made by the run's own programs (which the
+    loop's tests compile too)."""
+    cfg = tiny_config(algo)
+    programs, hp = programs_for(cfg), cfg.hyperparams()
+    state = programs.warmup(programs.init(run_keys(5)[0], hp), hp)
+    state, _ = programs.chunk(state, hp, np.int32(3))
     return {"train_state": state, "eval_key": jax.random.key(9)}
 
 
@@ -124,7 +120,7 @@ def _corrupt(step_dir, how):
 
 @pytest.mark.parametrize("how", ["truncate", "flip", "meta"])
 def test_corrupt_checkpoint_is_reported_and_the_previous_one_used(how, tmp_path):
-    first = tiny_state("sac")
+    first = tiny_state("seac")
     second = jax.tree.map(lambda x: x, first)
     second["train_state"] = second["train_state"].replace(env_steps=second["train_state"].env_steps + 1)
     checkpointer = RunCheckpointer(str(tmp_path / "ckpt"))

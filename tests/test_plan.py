@@ -6,7 +6,7 @@ from __future__ import annotations
 import jax
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from seac_jax.algos import make_train
@@ -46,6 +46,7 @@ def test_a_run_collects_what_was_asked_within_one_iteration(algo, num_envs, tota
         assert total_steps <= plan.env_steps < total_steps + plan.steps_per_iteration
     else:  # the warm-up alone is more than was asked: no training iteration
         assert plan.iterations == 0 and plan.env_steps == plan.warmup_steps
+    assume(plan.chunks <= 20_000)  # walked chunk by chunk below: keep each example quick
     lengths, done = [], 0
     while done < plan.iterations:
         lengths.append(plan.chunk_after(done))

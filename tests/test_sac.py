@@ -91,20 +91,20 @@ def transitions(n, marker=0.0):
 
 def test_replay_wraps_around_and_caps_size():
     example = jax.tree.map(lambda x: x[0], transitions(1))
-    buf = replay_init(example, 8)
+    buf = replay_init(example, 8, 4)
     buf = replay_add(buf, transitions(4, 0.0))
     assert int(buf.size) == 4 and int(buf.position) == 4
     buf = replay_add(buf, transitions(4, 10.0))
     buf = replay_add(buf, transitions(4, 20.0))  # overwrites slots 0-3
     assert int(buf.size) == 8 and int(buf.position) == 4
-    np.testing.assert_array_equal(np.asarray(buf.data.reward), [20, 21, 22, 23, 10, 11, 12, 13])
+    np.testing.assert_array_equal(np.asarray(buf.slots().reward), [20, 21, 22, 23, 10, 11, 12, 13])
     with pytest.raises(ValueError, match="multiple"):
         replay_add(buf, transitions(3))
 
 
 def test_replay_samples_only_filled_slots():
     example = jax.tree.map(lambda x: x[0], transitions(1))
-    buf = replay_add(replay_init(example, 64), transitions(8, 100.0))
+    buf = replay_add(replay_init(example, 64, 8), transitions(8, 100.0))
     sample = replay_sample(buf, jax.random.key(0), 4096)
     rewards = np.asarray(sample.reward)
     assert set(np.unique(rewards)) == set(100.0 + np.arange(8))
@@ -148,8 +148,8 @@ def probe_config():
 
 def trained_q(sac, hp, state, config, updates=1500):
     state = jax.jit(lambda s: jax.lax.scan(lambda c, _: sac.update(c, hp), s, None, updates)[0])(state)
-    q = sac_module.TwinQ(config.critic_widths).apply(state.critic_params, state.replay.data.obs, state.replay.data.action)
-    return np.asarray(q), np.asarray(state.replay.data.obs[:, 0])
+    q = sac_module.TwinQ(config.critic_widths).apply(state.critic_params, state.replay.slots().obs, state.replay.slots().action)
+    return np.asarray(q), np.asarray(state.replay.slots().obs[:, 0])
 
 
 def test_probe_q_learns_terminal_reward():

@@ -29,7 +29,7 @@ def test_warmup_actions_are_uniform_over_the_action_box(algo, dims):
     state = jax.jit(sac.warmup)(state, config.hyperparams())
     assert int(state.replay.size) == WARMUP and int(state.env_steps) == WARMUP
     assert int(state.updates) == 0  # the warm-up only collects
-    actions = np.asarray(state.replay.data.action)
+    actions = np.asarray(state.replay.slots().action)
     assert actions.shape == (WARMUP, dims)
     assert np.all(actions >= -1.0) and np.all(actions <= 1.0)
     # Uniform on [-1, 1]: each dim reaches both ends (P(no draw below -0.95) = 0.975^1024

@@ -110,33 +110,37 @@ def run_algorithm(algo: str, seeds: list[int], budget_s: float, out_dir: str, ti
     }
 
 
-def _env_throughput(args: list[str], out: str | None) -> dict:
-    """``benchmarks.env_throughput`` in a process of its own; its result (also written to ``out``).
+def _benchmark_process(module: str, args: list[str], out: str | None) -> dict:
+    """``python -m module`` in a process of its own; its result (also written to ``out``).
 
     In this process JAX has started with one CPU device (training uses one), so an in-process
-    run would split no envs over the cores and report less than the benchmark run alone
-    (2026-12-14: 3.1 vs 7.5 M steps/s at 4 096 envs). A fresh process gets one device per core.
+    run of the env benchmark would split no envs over the cores and report less than the
+    benchmark run alone (2026-12-14: 3.1 vs 7.5 M steps/s at 4 096 envs), and the scale
+    benchmark needs processes with other device counts. A fresh process gets its own.
     """
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the repository
     with tempfile.TemporaryDirectory() as tmp:
-        path = out or os.path.join(tmp, "env_throughput.json")
-        subprocess.run([sys.executable, "-m", "benchmarks.env_throughput", *args, "--out", os.path.abspath(path)],
-                       check=True, cwd=root)
+        path = out or os.path.join(tmp, "result.json")
+        subprocess.run([sys.executable, "-m", module, *args, "--out", os.path.abspath(path)], check=True, cwd=root)
         with open(path) as f:
             return json.load(f)
 
 
 def run_throughput(tiny: bool) -> dict:
-    """The env and training throughput benchmarks (written to their own files too)."""
+    """The env, training and scale throughput benchmarks (written to their own files too)."""
     results = {}
     if tiny:
-        results["env"] = _env_throughput(["--sizes", "32", "--steps", "5", "--min-seconds", "0.05"], None)
+        results["env"] = _benchmark_process("benchmarks.env_throughput",
+                                            ["--sizes", "32", "--steps", "5", "--min-seconds", "0.05"], None)
         results["train"] = train_throughput.main(["--tiny", "--num-envs", "8", "--algos", "sac", "eppo",
                                                   "--presets", "default", "--out", os.devnull])
+        results["scale"] = _benchmark_process("benchmarks.scale", ["--tiny", "--algos", "seac", "--devices", "1", "2",
+                                                                   "--processes", "--seeds", "0", "--chunks", "1"], None)
     else:
-        results["env"] = _env_throughput(["--sizes", "1", "256", "1024", "4096", "16384", "65536"],
-                                         os.path.join("results", "env_throughput.json"))
+        results["env"] = _benchmark_process("benchmarks.env_throughput", ["--sizes", "1", "256", "1024", "4096", "16384", "65536"],
+                                            os.path.join("results", "env_throughput.json"))
         results["train"] = train_throughput.main(["--out", os.path.join("results", "train_throughput.json")])
+        results["scale"] = _benchmark_process("benchmarks.scale", [], os.path.join("results", "scale.json"))
     return results
 
 

@@ -79,7 +79,7 @@ ratio of updates at the loop's update rate.
 
 {peer_table(data)}
 
-## Throughput (`benchmarks/env_throughput.py`, `benchmarks/train_throughput.py`)
+## Throughput (`benchmarks/env_throughput.py`, `benchmarks/train_throughput.py`, `benchmarks/scale.py`)
 
 {throughput_tables(data)}
 """

@@ -184,4 +184,13 @@ def throughput_tables(data: dict) -> str:
             ["algo", "preset", "updates/s", "env steps/s", "compile s", "share of matmul FLOP rate"],
             [[r["algo"], r["preset"], _fmt(r.get("updates_per_s")), _fmt(r.get("env_steps_per_s")),
               _fmt(r.get("compile_s"), 2), _fmt(r.get("share_of_matmul_rate"), 2)] for r in train_rows]))
+    scale_rows = data["throughput"].get("scale", {}).get("rows", [])
+    if scale_rows:
+        parts.append("Training over devices and processes (`benchmarks/scale.py`; ratios to the first row of each "
+                     "layout: one device, or one process on one core):")
+        parts.append(_markdown(
+            ["algo", "layout", "devices", "env steps/s", "ratio", "updates/s", "ratio", "first chunk s"],
+            [[r["algo"], r["layout"], str(r["devices"]), _fmt(r["env_steps_per_s"]), _fmt(r["env_steps_ratio"], 2, "x"),
+              _fmt(r["updates_per_s"]), _fmt(r["updates_ratio"], 2, "x"), _fmt(r["first_chunk_s"], 1)]
+             for r in scale_rows]))
     return "\n\n".join(parts)

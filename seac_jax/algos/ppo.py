@@ -19,6 +19,7 @@ from flax import struct
 from seac_jax.algos.trainer import Trainer, env_and_policy, make_trainer
 from seac_jax.algos.updates import commit_if_finite, gradient_step, schedule_scale, transition_discount
 from seac_jax.configs import PPOConfig
+from seac_jax.data_parallel import spread
 from seac_jax.networks import ValueNet, deterministic_action, pre_tanh_log_prob
 from seac_jax.normalization import RunningStats, normalize, stats_init, stats_update
 from seac_jax.plan import step_plan
@@ -244,6 +245,7 @@ def make_ppo(config: PPOConfig) -> Trainer:
         def epoch(carry, k):
             perm = jax.random.permutation(k, rollout_size)
             shuffled = jax.tree.map(lambda x: jnp.take(x, perm, axis=0).reshape((config.minibatches, minibatch) + x.shape[1:]), flat)
+            shuffled = spread(shuffled, axis=1)  # each device takes a share of every minibatch
             return jax.lax.scan(lambda c, b: minibatch_update(c, b, hp), carry, shuffled)
 
         params = {"actor": state.actor_params, "value": state.value_params}

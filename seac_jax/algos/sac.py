@@ -24,6 +24,7 @@ from seac_jax.algos.updates import commit_if_finite, gradient_step, schedule_sca
 from seac_jax.configs import SACConfig
 from seac_jax.networks import TwinQ, deterministic_action, sample_action
 from seac_jax.plan import step_plan
+from seac_jax.data_parallel import spread
 from seac_jax.replay import ReplayBuffer, replay_add, replay_init, replay_sample
 from seac_jax.rollout import env_step_batch, reset_batch
 from seac_jax.types import Transition
@@ -129,7 +130,7 @@ def make_sac(config: SACConfig) -> Trainer:
             actor_opt=optimizer(hp.actor_lr).init(actor_params),
             critic_opt=optimizer(hp.critic_lr).init(critic_params),
             alpha_opt=optimizer(hp.alpha_lr).init(log_alpha),
-            replay=replay_init(example, config.capacity),
+            replay=replay_init(example, config.capacity, num_envs),
             env_state=reset_batch(env.with_params(hp.env), k_env, num_envs),
             key=k_run,
             env_steps=jnp.zeros((), jnp.int32),
@@ -168,10 +169,11 @@ def make_sac(config: SACConfig) -> Trainer:
         key, k_batch, k_next, k_pi = jax.random.split(state.key, 4)
         lr_scale = schedule_scale(hp.lr_final_fraction, state.updates, plan.total_updates)
         adam = optimizer(hp.critic_lr)  # the rate passed here is overwritten per step
-        batch = replay_sample(state.replay, k_batch, batch_size)
+        # With several devices each computes the losses of its share of the minibatch.
+        batch, keys_next, keys_pi = spread(
+            (replay_sample(state.replay, k_batch, batch_size), jax.random.split(k_next, batch_size),
+             jax.random.split(k_pi, batch_size)))
         alpha = jnp.exp(state.log_alpha)
-        keys_next = jax.random.split(k_next, batch_size)
-        keys_pi = jax.random.split(k_pi, batch_size)
 
         next_mean, next_log_std = actor.apply(state.actor_params, batch.next_obs)
         next_action, next_log_prob = jax.vmap(sample_action)(next_mean, next_log_std, keys_next)
