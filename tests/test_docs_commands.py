@@ -443,7 +443,7 @@ COMMANDS = all_commands()
 
 
 # Too long for CI's time (bash .ci/run leaves it out): ~30 tiny training runs and the
-# benchmarks, ~20 min on the 2-core CPU; run it with `python -m pytest -m docs_commands`.
+# benchmarks, ~25 min on the 2-core CPU; run it with `python -m pytest -m docs_commands`.
 @pytest.mark.slow
 @pytest.mark.docs_commands
 @pytest.mark.parametrize("command", COMMANDS, ids=[c.id for c in COMMANDS])

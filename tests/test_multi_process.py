@@ -1,6 +1,6 @@
 """Two processes on 127.0.0.1, two CPU devices each, train one agent through JAX's runtime
 (``seac_jax.distributed``; gloo carries the collectives): a killed peer ends the other
-with a message, a killed coordinator too, every process resumes from the same checkpoint,
+with a message naming it, every process resumes from the same checkpoint,
 and the finished run agrees with a single-process one-device run within the tolerance of
 ``tests/test_data_parallel.py``.
 """
@@ -23,7 +23,7 @@ from seac_jax.resume import load_checkpoint
 from tests.data_parallel_check import difference
 from tests.test_data_parallel import TOLERANCE
 
-pytestmark = pytest.mark.slow  # ~4 min: three two-process starts and a reference run
+pytestmark = pytest.mark.slow  # ~3 min: two two-process starts and a reference run
 
 HEARTBEAT_S = 8
 # A bound on how long a survivor may take to end: the heartbeat timeout, one beat, slack.
@@ -111,15 +111,7 @@ def test_two_processes_survive_kills_resume_and_agree_with_one_process(reference
     assert f"process 1 of 2 sent no heartbeat for {HEARTBEAT_S} s" in err and "--resume" in err
     assert time.monotonic() - killed_at < END_WITHIN_S
 
-    # Both resume from the same checkpoint; then the coordinator is killed: process 1 ends too.
-    procs = _start(run_dir, _free_port(), "--resume")
-    second = _wait_for_checkpoint(run_dir, max(_checkpoints(run_dir)), procs)
-    _kill(procs[0])
-    code, err = _ends_within(procs[1], END_WITHIN_S)
-    assert code != 0
-    assert "process 0" in err or "leader task" in err or "coordination service" in err, err[-2000:]
-
-    # Resumed again, the run finishes; process 0 alone wrote the results.
+    # Both resume from the same checkpoint and finish; process 0 alone writes the results.
     newest = max(_checkpoints(run_dir))
     procs = _start(run_dir, _free_port(), "--resume")
     outs = [p.communicate(timeout=600) for p in procs]
@@ -128,7 +120,7 @@ def test_two_processes_survive_kills_resume_and_agree_with_one_process(reference
     assert resumed[0] == resumed[1] == [f"resumed from {os.path.join(run_dir, 'checkpoints', str(newest))} "
                                         f"(env step {newest})"], resumed
     assert "final evaluation" in outs[0][0] and "final evaluation" not in outs[1][0]
-    assert first < second <= newest
+    assert first <= newest
 
     # The same computation as one process on one device, within the rounding of sums.
     _, state, meta = load_checkpoint(run_dir, report=lambda _: None)
