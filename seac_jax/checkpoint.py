@@ -27,7 +27,7 @@ import jax
 import numpy as np
 import orbax.checkpoint as ocp
 
-from seac_jax.data_parallel import host_value
+from seac_jax.data_parallel import host_value, is_key
 
 FORMAT = "seac_jax.checkpoint/1"
 
@@ -40,10 +40,6 @@ class CorruptCheckpointError(RuntimeError):
     """A checkpoint that cannot be restored or whose bytes do not match its digest."""
 
 
-def _is_key(x: Any) -> bool:
-    return hasattr(x, "dtype") and jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)
-
-
 def to_host(tree: Any) -> Any:
     """Host copies of every leaf, typed PRNG keys replaced by their uint32 key data.
 
@@ -52,14 +48,14 @@ def to_host(tree: Any) -> Any:
     are gathered, so every process holds (and a checkpoint stores) the whole state,
     whatever the layout it was trained in.
     """
-    return jax.tree.map(lambda x: np.array(host_value(jax.random.key_data(x) if _is_key(x) else x), copy=True), tree)
+    return jax.tree.map(lambda x: np.array(host_value(jax.random.key_data(x) if is_key(x) else x), copy=True), tree)
 
 
 def from_host(tree: Any, template: Any) -> Any:
     """Device arrays shaped like ``template``; key-data leaves wrapped back into typed keys."""
 
     def restore(stored, like):
-        if _is_key(like):
+        if is_key(like):
             # The default implementation is the one every key of a run is made with; a
             # template of another one is refused rather than silently reinterpreted.
             key = jax.random.wrap_key_data(stored)
@@ -75,7 +71,7 @@ def storage_template(template: Any) -> Any:
     """The abstract stored form of a (possibly abstract) state: keys become key data."""
 
     def abstract(x):
-        if _is_key(x):
+        if is_key(x):
             return jax.eval_shape(jax.random.key_data, x)
         return jax.ShapeDtypeStruct(x.shape, x.dtype)
 

@@ -89,13 +89,14 @@ def state_shardings(state: Any, mesh: Mesh, members: int | None = None) -> Any:
     return jax.tree_util.tree_map_with_path(place, state)
 
 
-def _is_key(x: Any) -> bool:
+def is_key(x: Any) -> bool:
+    """Whether ``x`` is an array of typed PRNG keys (which NumPy cannot hold: their key data can)."""
     return hasattr(x, "dtype") and jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)
 
 
 def _put(x: Any, sharding: NamedSharding) -> jax.Array:
     """One leaf from host (or one process's device) onto ``sharding``; every process passes the same value."""
-    if _is_key(x):
+    if is_key(x):
         return jax.random.wrap_key_data(jax.device_put(host_value(jax.random.key_data(x)), sharding))
     return jax.device_put(host_value(x), sharding)
 
