@@ -6,7 +6,7 @@ another order than one device does, so float leaves may differ by rounding, and 
 difference grows with the run; after the short runs here (up to a few hundred updates)
 every float leaf of the final state is within 1e-3 of the one-device run's, relative to
 the leaf's largest magnitude, and integer leaves and keys are equal (measured: <= 5e-6
-after 20 updates on 4 devices, 2.1e-4 after 392 updates on two processes). Whole members per device involve no sums across
+after 20 updates on 4 devices, 2.1e-4 after 392 updates on two processes, within 1e-3 after 792). Whole members per device involve no sums across
 devices. Longer runs drift further apart as any chaotic system does; they are the same
 computation, not the same bits.
 """
