@@ -63,11 +63,15 @@ def test_every_table_entry_is_produced_and_finite(tiny_report):
         assert peer["curve"] and peer["env_steps_per_s"] > 0 and peer["updates_per_s"] > 0, name
     assert data["python_loop"]["env_steps_per_s"] > 0 and data["python_loop"]["updates_per_s"] > 0
     assert data["throughput"]["env"]["rows"] and data["throughput"]["train"]["rows"]
+    scale = data["throughput"]["scale"]["rows"]
+    assert [(r["algo"], r["devices"]) for r in scale] == [("seac", 1), ("seac", 2)]  # the --tiny layouts
+    assert all(r["env_steps_per_s"] > 0 and r["updates_per_s"] > 0 for r in scale) and scale[0]["env_steps_ratio"] == 1.0
 
     drawn = _tables((tiny_report / "report.md").read_text())
-    # results, time to solve, peers, env throughput, train throughput
-    assert len(drawn) == 5, [len(t) for t in drawn]
-    results, time_to_solve, peer_rows, env_rows, train_rows = drawn
+    # results, time to solve, peers, env throughput, train throughput, scale
+    assert len(drawn) == 6, [len(t) for t in drawn]
+    results, time_to_solve, peer_rows, env_rows, train_rows, scale_rows = drawn
+    assert len(scale_rows) == len(scale) and all(len(r) == 8 for r in scale_rows)
     assert len(results) == 14 and all(len(r) == 5 for r in results)
     assert len(time_to_solve) == 4 + len(peers.TINY_VARIANTS) and len(peer_rows) == len(peers.TINY_VARIANTS) + 1
     for table in drawn:
