@@ -63,16 +63,17 @@ def make_programs(trainer: Trainer, vmapped: bool, hp_axes=None, mesh: Mesh | No
         over = lambda f, in_axes: f  # noqa: E731
     else:
         over = lambda f, in_axes: jax.vmap(f, in_axes=in_axes)  # noqa: E731
-    place = _placement(mesh, members if vmapped else None)
+    members = members if vmapped else None
+    place = _placement(mesh, members)
     programs = Programs(
         init=jax.jit(place(over(trainer.init, (0, hp_axes)))),
         warmup=jax.jit(place(over(trainer.warmup, (0, hp_axes))), donate_argnums=0),
         chunk=jax.jit(place(over(trainer.train_iterations, (0, hp_axes, None)), first=True), donate_argnums=0),
         evaluate=jax.jit(over(trainer.evaluate, (0, 0, hp_axes))),
         split=jax.jit(over(_split_pair, 0)),
-        layout=Layout(mesh, members if vmapped else None),
+        layout=Layout(mesh, members),
     )
-    if mesh is None or members_over_devices(mesh, members if vmapped else None):
+    if mesh is None or members_over_devices(mesh, members):
         return programs  # whole members per device: nothing inside a member is split
     return programs._replace(**{name: _under_mesh(getattr(programs, name), mesh)
                                 for name in ("init", "warmup", "chunk", "evaluate")})
