@@ -16,6 +16,8 @@ import os
 import sys
 import threading
 import time
+import traceback
+from typing import NoReturn
 
 import jax
 
@@ -143,6 +145,18 @@ class PeerWatch:
         except Exception:
             pass
         self.finished.set()
+
+    def failed(self) -> NoReturn:
+        """End this process after an exception in the run (call from its ``except``): exit 3
+        naming the peer if one was lost, else exit 1 with the traceback.
+
+        A collective fails at once when a peer dies, long before its heartbeats stop, so the
+        heartbeats get their full timeout to name it. The exit skips JAX's shutdown barrier,
+        which would wait on peers held in a collective and then abort this process."""
+        time.sleep(self.cluster.heartbeat_timeout_s + 3 * self.interval)  # the watch thread may end the process meanwhile
+        traceback.print_exc()
+        sys.stderr.flush()
+        os._exit(1)
 
     def _lost(self, message: str) -> None:
         print(f"error: {message}; ending this process (exit {EXIT_PEER_LOST}). Start every process again "

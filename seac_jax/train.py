@@ -37,7 +37,7 @@ from seac_jax.algos import ALGOS, REGISTRY, spec
 from seac_jax.checkpoint import IncompatibleCheckpointError
 from seac_jax.data_parallel import layout_problem
 from seac_jax.configs import PRESET_NAMES, Config, config_from_json, preset
-from seac_jax.distributed import DEFAULT_HEARTBEAT_TIMEOUT_S, Cluster, is_primary, start
+from seac_jax.distributed import DEFAULT_HEARTBEAT_TIMEOUT_S, Cluster, PeerWatch, is_primary, start
 from seac_jax.experiment import format_table, write_results
 from seac_jax.experiment import run as run_experiment
 from seac_jax.loop import DEFAULT_CHECKPOINT_EVERY, DEFAULT_KEEP, FINAL_EVAL_EPISODES, NonFiniteLossError, TrainingInterrupted
@@ -207,9 +207,9 @@ def _members(config: Config, run: RunOptions, seed_list: list[int] | None, known
         _error(str(err))
 
 
-def _join(run: RunOptions) -> int:
+def _join(run: RunOptions) -> tuple[int, PeerWatch | None]:
     """Start this process's part of the run (before JAX computes anything); the number of
-    devices to train on."""
+    devices to train on and the watch on the other processes (None for one process)."""
     try:
         cluster = Cluster.from_flags(run.coordinator, run.num_processes, run.process_id, run.heartbeat_timeout)
     except ValueError as err:
@@ -227,13 +227,13 @@ def _join(run: RunOptions) -> int:
     devices = wanted or available
     if devices > available:
         _error(f"--devices {devices}: JAX sees {available} device(s) ({jax.devices()[0].platform})")
-    return devices
+    return devices, watch
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """CLI entry point; returns the exit status."""
     config, run, members = parse(sys.argv[1:] if argv is None else list(argv))
-    devices = _join(run)
+    devices, watch = _join(run)
     problem = layout_problem(config.num_envs, devices, len(members) if members is not None else None)
     if problem is not None:
         _error(problem.replace("num_envs=", "--num-envs ").replace(" devices ", " devices (--devices) "))
@@ -267,6 +267,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 130
+    except Exception:
+        if watch is None:
+            raise
+        watch.failed()
     if not is_primary():
         return 0  # process 0 writes the results
     written = write_results(run_dir, ex)
