@@ -110,6 +110,14 @@ def layout_difference(stored: list[list], wanted: list[list], limit: int = 5) ->
     return lines
 
 
+def saved_steps(directory: str) -> list[int]:
+    """Steps of the finished checkpoints in ``directory``, oldest first, from its listing
+    alone (orbax renames a step's directory to its number once written; safe from any thread)."""
+    if not os.path.isdir(directory):
+        return []
+    return sorted(int(name) for name in os.listdir(directory) if name.isdigit())
+
+
 @dataclasses.dataclass
 class Restored:
     """A verified checkpoint: the payload with typed keys restored, and its metadata."""

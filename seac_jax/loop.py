@@ -10,9 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-import signal
 import sys
-import threading
 import time
 from collections.abc import Callable, Sequence
 
@@ -28,9 +26,11 @@ from seac_jax.members import Members, Sweep
 from seac_jax.plan import step_plan
 from seac_jax.programs import programs_for, run_keys
 from seac_jax.resume import restore_compatible
+from seac_jax.run_claim import claim
 from seac_jax.rollout import summarize
 from seac_jax.run_dir import CHECKPOINT_DIR, METRICS_FILE, clear_run, holds_run, write_members, write_run_config
 from seac_jax.sinks import Callback, MetricsFile, ProgressBar, Sink
+from seac_jax.stopping import stop_requests
 
 FINAL_EVAL_EPISODES = 1000
 # The final evaluation uses its own key stream, apart from training and periodic evals.
@@ -53,33 +53,6 @@ class TrainingInterrupted(Exception):
         self.history = history
         self.checkpoint_dir = checkpoint_dir
         super().__init__(f"interrupted at env step {history[-1]['env_steps'] if history else 0}")
-
-
-@contextlib.contextmanager
-def stop_requests():
-    """The first SIGINT/SIGTERM asks the loop to stop at the next chunk boundary (so a
-    checkpoint can be saved); a second one interrupts at once."""
-    requested: list[int] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield requested  # signal handlers can only be installed from the main thread
-        return
-
-    def handler(signum, frame):
-        if requested:
-            raise KeyboardInterrupt
-        requested.append(signum)
-        print(
-            f"\n{signal.Signals(signum).name}: stopping after the current chunk to save a checkpoint "
-            "(send it again to stop at once)",
-            file=sys.stderr,
-        )
-
-    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield requested
-    finally:
-        for sig, old in previous.items():
-            signal.signal(sig, old)
 
 
 def _per_seed(tree, vmapped: bool):
@@ -137,6 +110,16 @@ def train(
     first that many of ``jax.devices()`` (``seac_jax.data_parallel``).
     """
     config.validate()
+    report = report or (lambda text: print(text, file=sys.stderr))
+    claimed = claim(run_dir, report) if run_dir is not None and is_primary() else contextlib.nullcontext()
+    with claimed:
+        return _train(config, run_dir, progress, log, checkpoint_every, keep, resume, report, overwrite, seeds, sweep,
+                      budget_s, sinks, compilation_cache, devices)
+
+
+def _train(config, run_dir, progress, log, checkpoint_every, keep, resume, report, overwrite, seeds, sweep, budget_s,
+           sinks, compilation_cache, devices):
+    """``train``'s work, the run dir claimed."""
     if run_dir is not None and not resume and holds_run(run_dir):
         if not overwrite:
             raise FileExistsError(f"{run_dir} already holds a run; pass resume=True or overwrite=True")
@@ -146,7 +129,6 @@ def train(
         raise ValueError(f"checkpoint_every={checkpoint_every!r} must be an integer >= 0 or None")
     if resume and (run_dir is None or checkpoint_every is None):
         raise ValueError("resume=True needs a run_dir and checkpoints (checkpoint_every not None)")
-    report = report or (lambda text: print(text, file=sys.stderr))
     start = time.perf_counter()
     vmapped = seeds is not None or bool(sweep)
     members = Members.of(config, seeds, sweep) if vmapped else None
@@ -209,55 +191,53 @@ def train(
 
     saved_at = restored.step if restored is not None else None
     opened: list[Sink] = []
-    try:
+    # A signal during the last save or while it finishes is answered after it (not inside it).
+    with stop_requests() as stop, contextlib.ExitStack() as cleanup:
+        if checkpointer is not None:
+            cleanup.callback(checkpointer.close)  # async writes finish before anything else happens
         for sink in sinks:
             sink.open(history)
+            cleanup.callback(sink.close)
             opened.append(sink)
-        with stop_requests() as stop:
-            while done < plan.iterations:
-                n = plan.chunk_after(done)
-                updates_before, steps_before = _first(state.updates), _first(state.env_steps)
-                t0 = time.perf_counter()
-                state, metrics = programs.chunk(state, hp, np.int32(n))
-                jax.block_until_ready(state)
-                chunk_s = time.perf_counter() - t0
-                done += n
-                bad = host_value(state.bad_update)
-                if (bad >= 0).any():
-                    raise NonFiniteLossError(
-                        f"non-finite loss or parameters at gradient update {int(bad.max())} "
-                        f"(env steps <= {_first(state.env_steps)}); the returned state is the last good one"
-                    )
-                eval_key, keys = programs.split(eval_key)
-                line = {
-                    "env_steps": _first(state.env_steps),
-                    "updates": _first(state.updates),
-                    "wall_time": time.perf_counter() - start,
-                    "env_steps_per_s": n * plan.steps_per_iteration / chunk_s,
-                    "updates_per_s": (_first(state.updates) - updates_before) / chunk_s,
-                    **_per_seed(metrics._asdict(), vmapped),
-                    "eval": _evaluation(programs.evaluate(state, programs.layout.replicate(keys), hp), vmapped),
-                }
-                history.append(line)
-                for sink in opened:
-                    sink.write(line)
-                if checkpointer is not None and checkpoint_every and (
-                    line["env_steps"] // checkpoint_every > steps_before // checkpoint_every
-                ):
+        while done < plan.iterations:
+            n = plan.chunk_after(done)
+            updates_before, steps_before = _first(state.updates), _first(state.env_steps)
+            t0 = time.perf_counter()
+            state, metrics = programs.chunk(state, hp, np.int32(n))
+            jax.block_until_ready(state)
+            chunk_s = time.perf_counter() - t0
+            done += n
+            bad = host_value(state.bad_update)
+            if (bad >= 0).any():
+                raise NonFiniteLossError(
+                    f"non-finite loss or parameters at gradient update {int(bad.max())} "
+                    f"(env steps <= {_first(state.env_steps)}); the returned state is the last good one"
+                )
+            eval_key, keys = programs.split(eval_key)
+            line = {
+                "env_steps": _first(state.env_steps),
+                "updates": _first(state.updates),
+                "wall_time": time.perf_counter() - start,
+                "env_steps_per_s": n * plan.steps_per_iteration / chunk_s,
+                "updates_per_s": (_first(state.updates) - updates_before) / chunk_s,
+                **_per_seed(metrics._asdict(), vmapped),
+                "eval": _evaluation(programs.evaluate(state, programs.layout.replicate(keys), hp), vmapped),
+            }
+            history.append(line)
+            for sink in opened:
+                sink.write(line)
+            if checkpointer is not None and checkpoint_every and (
+                line["env_steps"] // checkpoint_every > steps_before // checkpoint_every
+            ):
+                saved_at = save()
+            if budget_s is not None and time.perf_counter() - start > budget_s:
+                break
+            if stop and done < plan.iterations:
+                if checkpointer is not None and saved_at != _first(state.env_steps):
                     saved_at = save()
-                if budget_s is not None and time.perf_counter() - start > budget_s:
-                    break
-                if stop and done < plan.iterations:
-                    if checkpointer is not None and saved_at != _first(state.env_steps):
-                        saved_at = save()
-                    raise TrainingInterrupted(state, history, checkpointer.directory if checkpointer else None)
+                raise TrainingInterrupted(state, history, checkpointer.directory if checkpointer else None)
         if checkpointer is not None and saved_at != _first(state.env_steps):
             save()
-    finally:
-        for sink in opened:
-            sink.close()
-        if checkpointer is not None:
-            checkpointer.close()  # async writes finish before anything else happens
     return state, history
 
 

@@ -17,7 +17,8 @@ continues a run from its newest good checkpoint, bit-identical on CPU to the run
 interrupted; a dir that holds a run is never trained over without ``--resume`` or
 ``--overwrite``. Exit status: 0 done, 1 non-finite loss, 2 bad input (before anything is
 compiled), 3 another process of a multi-process run was lost, 130 stopped by Ctrl-C/SIGTERM
-after saving a checkpoint.
+(at the next chunk boundary, after saving a checkpoint, or within --stop-within seconds whatever
+it was doing; a second signal ends it at once).
 """
 
 from __future__ import annotations
@@ -29,16 +30,18 @@ import math
 import os
 import sys
 from collections.abc import Sequence
+from contextlib import nullcontext
 from typing import Annotated, Literal
 
 import tyro
 
 from seac_jax.algos import ALGOS, REGISTRY, spec
-from seac_jax.checkpoint import IncompatibleCheckpointError
+from seac_jax.checkpoint import IncompatibleCheckpointError, saved_steps
 from seac_jax.data_parallel import layout_problem
 from seac_jax.configs import PRESET_NAMES, Config, config_from_json, preset
 from seac_jax.distributed import DEFAULT_HEARTBEAT_TIMEOUT_S, Cluster, PeerWatch, is_primary, start
 from seac_jax.experiment import format_table, write_results
+from seac_jax.footprint import available_memory, disk_free, footprint, plan_lines, size
 from seac_jax.experiment import run as run_experiment
 from seac_jax.loop import DEFAULT_CHECKPOINT_EVERY, DEFAULT_KEEP, FINAL_EVAL_EPISODES, NonFiniteLossError, TrainingInterrupted
 from seac_jax.members import Members, parse_sweep
@@ -50,7 +53,9 @@ from seac_jax.run_dir import (
     read_members,
     read_run_config,
 )
+from seac_jax.run_claim import RunDirInUseError, claim
 from seac_jax.sinks import TensorBoard
+from seac_jax.stopping import EXIT_STOPPED, GRACE_S, StopDeadline
 
 PROG = "python -m seac_jax.train"
 
@@ -102,6 +107,12 @@ class RunOptions:
     """This process's rank, 0 .. num-processes - 1 (default: $JAX_PROCESS_ID, else 0); 0 writes the files."""
     heartbeat_timeout: int = DEFAULT_HEARTBEAT_TIMEOUT_S
     """Seconds after which a silent process counts as dead and the whole run stops."""
+    dry_run: bool = False
+    """Print what the run will do and need (env steps, updates, evaluations, memory,
+    checkpoint size) and exit without compiling anything."""
+    stop_within: float = GRACE_S
+    """After SIGINT/SIGTERM, end within this many seconds: at the next chunk boundary with a
+    checkpoint if it comes in time, else without one (the last saved one stays)."""
 
 
 def _cli_type(config_class: type) -> type:
@@ -233,12 +244,16 @@ def _join(run: RunOptions) -> tuple[int, PeerWatch | None]:
 def main(argv: Sequence[str] | None = None) -> int:
     """CLI entry point; returns the exit status."""
     config, run, members = parse(sys.argv[1:] if argv is None else list(argv))
+    if not run.stop_within > 0:
+        _error(f"--stop-within {run.stop_within} must be > 0 (seconds)")
     devices, watch = _join(run)
     problem = layout_problem(config.num_envs, devices, len(members) if members is not None else None)
     if problem is not None:
         _error(problem.replace("num_envs=", "--num-envs ").replace(" devices ", " devices (--devices) "))
     layout = members.to_json() if members is not None else None
     run_dir = run.run_dir or default_run_dir(config.algo, config.seed, layout)
+    if _fits(config, run, members, run_dir):
+        return 0
     if not run.resume and holds_run(run_dir) and not run.overwrite:
         _error(f"{run_dir} already holds a run; pass --resume to continue it, --overwrite to replace it, or another --run-dir")
     if run.tensorboard:
@@ -247,6 +262,48 @@ def main(argv: Sequence[str] | None = None) -> int:
         except ImportError:
             _error('--tensorboard needs tensorboardX: pip install -e ".[tensorboard]"')
     sinks = [TensorBoard(os.path.join(run_dir, TENSORBOARD_DIR), members)] if run.tensorboard and is_primary() else []
+    with StopDeadline(run.stop_within, describe=lambda: _kept(run_dir)):
+        try:
+            with claim(run_dir, report=lambda text: print(text, file=sys.stderr)) if is_primary() else nullcontext():
+                return _train_and_write(config, run, members, run_dir, sinks, devices, watch)
+        except RunDirInUseError as err:
+            _error(str(err))
+        except KeyboardInterrupt:  # a signal outside the loop's chunk boundaries, or a second one
+            print(f"\nstopped; {_kept(run_dir)}", file=sys.stderr)
+            return EXIT_STOPPED
+
+
+def _fits(config: Config, run: RunOptions, members: Members | None, run_dir: str) -> bool:
+    """Exit 2 if the run cannot fit in memory, warn if its checkpoints may not fit on disk;
+    with --dry-run, print the plan and return True (nothing is allocated or compiled)."""
+    fp = footprint(config, members.member_seeds() if members is not None else None)
+    available, disk = available_memory(), disk_free(run_dir)
+    count = len(members) if members is not None else 1
+    if available is not None and fp.memory > available:
+        _error(f"this run needs about {size(fp.memory)} of memory (train state {size(fp.state)}, writing a "
+               f"checkpoint {size(fp.checkpoint_copy)}, JAX and XLA {size(fp.runtime)}; --dry-run lists it all) but "
+               f"{size(available)} is available; lower --buffer-size, --num-envs or the member count")
+    if disk < (run.keep + 1) * fp.checkpoint_file:
+        print(f"warning: {run.keep} checkpoints of {size(fp.checkpoint_file)} (and the one being written) need "
+              f"{size((run.keep + 1) * fp.checkpoint_file)} but {size(disk)} is free where {run_dir} is",
+              file=sys.stderr)
+    if run.dry_run:
+        print(f"plan of {run_dir} (--dry-run: nothing was compiled or run)")
+        print("\n".join(plan_lines(config, fp, available, disk, run.checkpoint_every, run.keep, count)))
+    return run.dry_run
+
+
+def _kept(run_dir: str) -> str:
+    """What a run stopped now leaves to resume from, for its last line."""
+    steps = saved_steps(os.path.join(run_dir, CHECKPOINT_DIR))
+    if not steps:
+        return "no checkpoint was saved yet"
+    return f"the last checkpoint is at env step {steps[-1]}; resume with: {PROG} --run-dir {run_dir} --resume"
+
+
+def _train_and_write(config: Config, run: RunOptions, members: Members | None, run_dir: str, sinks: list,
+                     devices: int, watch: PeerWatch | None) -> int:
+    """Train, evaluate and write the results; the exit status."""
     try:
         ex = run_experiment(
             config, seeds=list(members.seeds) if members else None, sweep=dict(members.sweep) if members else None,
@@ -266,7 +323,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{err.checkpoint_dir}\nresume with: {PROG} --run-dir {run_dir} --resume",
             file=sys.stderr,
         )
-        return 130
+        return EXIT_STOPPED
     except Exception:
         if watch is None:
             raise

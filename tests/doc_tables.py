@@ -124,7 +124,10 @@ def run_options_table() -> str:
         elif choices:
             flag = f"{flag} {{{','.join(choices)}}}"
         else:
-            flag = f"{flag} {'N' if hints[f.name] is int else 'DIR'}"
+            hint = hints[f.name]
+            numbers = {int: "N", float: "S", int | None: "N"}
+            metavar = numbers.get(hint, "HOST:PORT" if f.name == "coordinator" else "DIR")
+            flag = f"{flag} {metavar}"
         rows.append([f"`{flag}`", f"`{_value(default)}`", docs.get(f.name, "")])
     return _table(["flag", "default", "meaning"], rows)
 
