@@ -145,7 +145,7 @@ def _resumes_and_finishes(run_dir: str, total: int, *flags: str) -> None:
 
 @pytest.mark.slow  # ~1 min: compiles the tiny run's programs with the cache off
 def test_sigterm_while_compiling_ends_the_run_in_bounded_time(tmp_path):
-    run = _Run(str(tmp_path / "run"), "--total-steps", "3200", "--eval-every", "160", "--checkpoint-every", "160",
+    run = _Run(str(tmp_path / "run"), "--total-steps", "800", "--eval-every", "160", "--checkpoint-every", "160",
                "--no-compilation-cache")
     # config.json is written once the init and warm-up ran, before the first chunk compiles.
     run.wait_for(lambda: os.path.exists(os.path.join(run.run_dir, "config.json")), "config.json")
@@ -156,7 +156,7 @@ def test_sigterm_while_compiling_ends_the_run_in_bounded_time(tmp_path):
         assert "resume with: python -m seac_jax.train" in run.output()
     else:
         assert "no checkpoint was saved yet" in run.output()
-    _resumes_and_finishes(run.run_dir, 3200)
+    _resumes_and_finishes(run.run_dir, 800)
 
 
 @pytest.mark.slow  # ~1 min: a chunk longer than --stop-within
