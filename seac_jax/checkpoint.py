@@ -17,9 +17,15 @@ the newest step to the first one that restores and verifies, naming each bad one
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
+import logging
 import os
+import re
+import shutil
+import sys
+import threading
 from collections.abc import Callable
 from typing import Any
 
@@ -38,6 +44,44 @@ class IncompatibleCheckpointError(ValueError):
 
 class CorruptCheckpointError(RuntimeError):
     """A checkpoint that cannot be restored or whose bytes do not match its digest."""
+
+
+class CheckpointWriteError(OSError):
+    """A checkpoint could not be written (no space, no permission, the dir removed); its
+    partial files are gone and the checkpoints saved before it are untouched."""
+
+    def __init__(self, step: int, path: str, needed: int, cause: BaseException):
+        from seac_jax.footprint import disk_free, size
+
+        self.step, self.path, self.needed, self.free = step, path, needed, disk_free(path)
+        reason = re.sub(r"^\[Errno \d+\] ", "", str(cause).split(" [os_error_code")[0].rsplit(": ", 1)[-1])
+        reason = reason or type(cause).__name__
+        super().__init__(f"could not write the checkpoint {path} ({reason}): it needs {size(needed)}, "
+                         f"{size(self.free)} is free")
+
+
+class _DropOrbaxErrors(logging.Filter):
+    """orbax logs a failed background write with its traceback from several threads; the
+    failure reaches the run once, as a ``CheckpointWriteError``."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not ("orbax" in record.pathname and record.levelno >= logging.ERROR)
+
+
+logging.getLogger("absl").addFilter(_DropOrbaxErrors())
+_previous_unraisable_hook = sys.unraisablehook
+
+
+def _drop_closed_loop_callbacks(unraisable) -> None:
+    """After a failed write, tensorstore's futures still call back into orbax's closed event
+    loop, and Python would print each refusal with a traceback: drop exactly those."""
+    err = unraisable.exc_value
+    if isinstance(err, RuntimeError) and str(err) == "Event loop is closed":
+        return
+    _previous_unraisable_hook(unraisable)
+
+
+sys.unraisablehook = _drop_closed_loop_callbacks
 
 
 def to_host(tree: Any) -> Any:
@@ -143,6 +187,8 @@ class RunCheckpointer:
             max_to_keep=keep, enable_async_checkpointing=asynchronous, create=True
         )
         self._manager = ocp.CheckpointManager(self.directory, options=options)
+        self._pending: tuple[int, int] | None = None  # (step, bytes) of the save being written
+        self._failed = False  # whether a save of this run failed (its leftovers are removed at close)
 
     def steps(self) -> list[int]:
         """Steps of the finalized checkpoints, oldest first (interrupted saves are not listed)."""
@@ -161,11 +207,46 @@ class RunCheckpointer:
         """
         host = to_host(payload)
         meta = dict(meta, format=FORMAT, step=int(step), layout=layout(host), digest=digest(host))
-        self._manager.save(
-            int(step),
-            args=ocp.args.Composite(state=ocp.args.StandardSave(host), meta=ocp.args.JsonSave(meta)),
-            force=True,
-        )
+        needed = sum(x.nbytes for x in jax.tree.leaves(host))
+        previous = self._finish_pending()
+        try:
+            self._manager.save(
+                int(step),
+                args=ocp.args.Composite(state=ocp.args.StandardSave(host), meta=ocp.args.JsonSave(meta)),
+                force=True,
+            )
+        except Exception as err:
+            self._discard_partial()
+            raise CheckpointWriteError(int(step), self.step_path(step), needed, err) from err
+        self._pending = (int(step), needed)
+        if previous is not None:
+            raise previous  # the last save failed in the background; this one is under way
+
+    def _finish_pending(self) -> CheckpointWriteError | None:
+        """Wait for the background write; its failure (partial files removed), if it failed."""
+        pending, self._pending = self._pending, None
+        try:
+            self._manager.wait_until_finished()
+        except Exception as err:
+            self._discard_partial()
+            step, needed = pending if pending is not None else (-1, 0)
+            error = CheckpointWriteError(step, self.step_path(step), needed, err)
+            error.__cause__ = err
+            return error
+        return None
+
+    def _discard_partial(self) -> None:
+        """Remove what failed saves left (orbax's temporary step directories), once the
+        save's other background threads, which go on after the first one failed, are done."""
+        self._failed = True
+        for thread in threading.enumerate():
+            if thread is not threading.current_thread() and type(thread).__module__.startswith("orbax"):
+                with contextlib.suppress(Exception):  # orbax's threads re-raise their failure on join
+                    thread.join(timeout=60)
+        if os.path.isdir(self.directory):
+            for name in os.listdir(self.directory):
+                if not name.isdigit():
+                    shutil.rmtree(os.path.join(self.directory, name), ignore_errors=True)
 
     def read_meta(self, step: int) -> dict:
         """The JSON metadata of one step (no arrays are read)."""
@@ -212,10 +293,21 @@ class RunCheckpointer:
         return None
 
     def wait(self) -> None:
-        """Block until the background write of the last save has finished."""
-        self._manager.wait_until_finished()
+        """Block until the background write of the last save has finished; raise
+        ``CheckpointWriteError`` if it failed."""
+        failed = self._finish_pending()
+        if failed is not None:
+            raise failed
 
     def close(self) -> None:
-        """Finish pending writes and release the manager."""
-        self._manager.wait_until_finished()
-        self._manager.close()
+        """Finish pending writes and release the manager; raise ``CheckpointWriteError`` if
+        the last write failed."""
+        failed = self._finish_pending()
+        try:
+            self._manager.close()
+        except Exception as err:  # a failed save's last background thread
+            failed = failed or CheckpointWriteError(-1, self.directory, 0, err)
+        if self._failed or failed is not None:
+            self._discard_partial()  # what background threads of a failed save wrote after it failed
+        if failed is not None:
+            raise failed

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import json
 import os
 import time
@@ -21,6 +22,7 @@ from typing import Any
 
 import jax
 
+from seac_jax.atomic_file import RunFileWriteError, write_bytes
 from seac_jax.configs import Config
 from seac_jax.learning_curve import first_reaching
 from seac_jax.loop import FINAL_EVAL_EPISODES, final_evaluation, train
@@ -107,26 +109,49 @@ def run(
     return Experiment(config, members, states, history, table, per_task)
 
 
-def write_results(run_dir: str, ex: Experiment) -> list[str]:
-    """final_eval.json, the policies and (several members) results.csv; returns the names written."""
+def write_policies(run_dir: str, config: Config, members: Members | None, states) -> list[str]:
+    """Export the policy (several members: ``policies/<member>.npz``); the names written.
+    Raises ``RunFileWriteError`` (nothing partial is left)."""
     from seac_jax.algos import make_env
     from seac_jax.policy import export
 
-    if ex.members is None:
-        with open(os.path.join(run_dir, "final_eval.json"), "w") as f:
-            json.dump({k: v for k, v in ex.table[0].items() if k != "seed"}, f, indent=2)
-        export(ex.states, os.path.join(run_dir, "policy.npz"), make_env(ex.config).params)
-        return ["final_eval.json", "policy.npz"]
-    with open(os.path.join(run_dir, "final_eval.json"), "w") as f:
-        json.dump({"members": ex.table}, f, indent=2)
-    with open(os.path.join(run_dir, RESULTS_FILE), "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(ex.table[0]))
+    if members is None:
+        export(states, os.path.join(run_dir, "policy.npz"), make_env(config).params)
+        return ["policy.npz"]
+    os.makedirs(os.path.join(run_dir, POLICIES_DIR), exist_ok=True)
+    for i, name in enumerate(members.names()):
+        export(jax.tree.map(lambda x, i=i: x[i], states), os.path.join(run_dir, POLICIES_DIR, f"{name}.npz"),
+               make_env(members.config(config, i)).params)
+    return [f"{POLICIES_DIR}/"]
+
+
+def write_results(run_dir: str, ex: Experiment) -> tuple[list[str], list[str]]:
+    """The policies first (they are small, and what a run is for), then final_eval.json and
+    (several members) results.csv, each whole or not at all; the names written and one
+    line per file that could not be (path, bytes needed, bytes free)."""
+    written, failed = [], []
+
+    def attempt(write) -> None:
+        try:
+            written.extend(write())
+        except RunFileWriteError as err:
+            failed.append(str(err))
+
+    attempt(lambda: write_policies(run_dir, ex.config, ex.members, ex.states))
+    final = {k: v for k, v in ex.table[0].items() if k != "seed"} if ex.members is None else {"members": ex.table}
+    attempt(lambda: _write(os.path.join(run_dir, "final_eval.json"), json.dumps(final, indent=2)))
+    if ex.members is not None:
+        table = io.StringIO(newline="")
+        writer = csv.DictWriter(table, fieldnames=list(ex.table[0]))
         writer.writeheader()
         writer.writerows(ex.table)
-    os.makedirs(os.path.join(run_dir, POLICIES_DIR), exist_ok=True)
-    for i, name in enumerate(ex.members.names()):
-        export(ex.state(i), os.path.join(run_dir, POLICIES_DIR, f"{name}.npz"), make_env(ex.member_config(i)).params)
-    return ["final_eval.json", RESULTS_FILE, f"{POLICIES_DIR}/"]
+        attempt(lambda: _write(os.path.join(run_dir, RESULTS_FILE), table.getvalue()))
+    return written, failed
+
+
+def _write(path: str, text: str) -> list[str]:
+    write_bytes(path, text.encode())
+    return [os.path.basename(path)]
 
 
 def format_table(table: list[dict], columns: Sequence[str] | None = None) -> str:

@@ -18,7 +18,7 @@ import jax
 import numpy as np
 
 from seac_jax import compilation_cache as cache
-from seac_jax.checkpoint import RunCheckpointer
+from seac_jax.checkpoint import CheckpointWriteError, RunCheckpointer
 from seac_jax.configs import Config
 from seac_jax.data_parallel import host_value, layout_problem, to_host
 from seac_jax.distributed import is_primary
@@ -53,6 +53,16 @@ class TrainingInterrupted(Exception):
         self.history = history
         self.checkpoint_dir = checkpoint_dir
         super().__init__(f"interrupted at env step {history[-1]['env_steps'] if history else 0}")
+
+
+class SavesFailed(RuntimeError):
+    """Training stopped because checkpoints can no longer be written (the disk holds less
+    than one needs, or the last one failed); ``state`` and ``history`` are the run's now, for
+    writing what still fits (the policy first)."""
+
+    def __init__(self, state, history: list[dict], error: CheckpointWriteError):
+        self.state, self.history, self.error = state, history, error
+        super().__init__(str(error))
 
 
 def _per_seed(tree, vmapped: bool):
@@ -179,22 +189,50 @@ def _train(config, run_dir, progress, log, checkpoint_every, keep, resume, repor
     if log is not None:
         sinks.append(Callback(log))
 
-    def save() -> int:
-        checkpointer.save(
-            _first(state.env_steps),
-            {"train_state": state, "eval_key": eval_key},
-            {"config": config.to_json(), "seeds": layout, "done_iters": done, "history": history,
-             "members": members.to_json() if vmapped else None,
-             "wall_time": time.perf_counter() - start},
-        )
-        return _first(state.env_steps)
+    failures: list[CheckpointWriteError] = []
+
+    def save() -> int | None:
+        """Save the state; the step of the newest checkpoint written or being written.
+
+        A failed save leaves the earlier checkpoints; training goes on (warned once) while
+        the disk could hold the next one, else stops (``SavesFailed``)."""
+        step = _first(state.env_steps)
+        try:
+            checkpointer.save(
+                step,
+                {"train_state": state, "eval_key": eval_key},
+                {"config": config.to_json(), "seeds": layout, "done_iters": done, "history": history,
+                 "members": members.to_json() if vmapped else None,
+                 "wall_time": time.perf_counter() - start},
+            )
+            return step
+        except CheckpointWriteError as err:
+            if err.free < err.needed:
+                raise SavesFailed(state, history, err) from err
+            if not failures:
+                report(f"warning: {err}; training goes on and saves again at the next checkpoint")
+            failures.append(err)
+            return saved_at if err.step == step else step  # else the previous one failed, this one is under way
+
+    def save_last() -> int:
+        """Save the state and wait for it: the run stops with it, so a failure ends the run."""
+        step = saved_at if saved_at == _first(state.env_steps) else save()
+        try:
+            checkpointer.wait()
+        except CheckpointWriteError as err:
+            raise SavesFailed(state, history, err) from err
+        if step != _first(state.env_steps):
+            raise SavesFailed(state, history, failures[-1])
+        return step
 
     saved_at = restored.step if restored is not None else None
     opened: list[Sink] = []
     # A signal during the last save or while it finishes is answered after it (not inside it).
     with stop_requests() as stop, contextlib.ExitStack() as cleanup:
         if checkpointer is not None:
-            cleanup.callback(checkpointer.close)  # async writes finish before anything else happens
+            # Async writes finish before anything else happens; a failure of one while another
+            # error ends the run is left to that error (the checkpoint was never counted).
+            cleanup.callback(_close_quietly, checkpointer)
         for sink in sinks:
             sink.open(history)
             cleanup.callback(sink.close)
@@ -233,12 +271,17 @@ def _train(config, run_dir, progress, log, checkpoint_every, keep, resume, repor
             if budget_s is not None and time.perf_counter() - start > budget_s:
                 break
             if stop and done < plan.iterations:
-                if checkpointer is not None and saved_at != _first(state.env_steps):
-                    saved_at = save()
+                if checkpointer is not None:
+                    saved_at = save_last()
                 raise TrainingInterrupted(state, history, checkpointer.directory if checkpointer else None)
-        if checkpointer is not None and saved_at != _first(state.env_steps):
-            save()
+        if checkpointer is not None:
+            save_last()
     return state, history
+
+
+def _close_quietly(checkpointer: RunCheckpointer) -> None:
+    with contextlib.suppress(CheckpointWriteError):
+        checkpointer.close()
 
 
 def final_evaluation(config: Config, state, episodes: int = FINAL_EVAL_EPISODES, members: Members | None = None,

@@ -9,10 +9,13 @@ acts with NumPy alone; ``jax_act`` is the same computation jitted.
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 from typing import Any
 
 import numpy as np
+
+from seac_jax.atomic_file import write_bytes
 
 FORMAT = "seac_jax.policy/1"
 _META_KEY = "__meta__"
@@ -67,8 +70,9 @@ def export(train_state: Any, path: str, env_params: Any = None) -> dict:
         arrays[f"layer{i}_kernel"] = k
         arrays[f"layer{i}_bias"] = b
     arrays[_META_KEY] = np.frombuffer(json.dumps(meta).encode(), np.uint8)
-    with open(path, "wb") as f:
-        np.savez(f, **arrays)
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    write_bytes(path, buffer.getvalue())  # whole or not at all
     return meta
 
 

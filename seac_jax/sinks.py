@@ -7,7 +7,9 @@ settings) hold one value per member.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import sys
 from collections.abc import Callable
 from typing import Protocol
 
@@ -38,6 +40,7 @@ class MetricsFile:
         self.path = path
         self.members = members
         self._file = None
+        self._failed = False
 
     def open(self, history: list[dict]) -> None:
         """Rewrite the file with the history."""
@@ -51,14 +54,23 @@ class MetricsFile:
             self._file.write(json.dumps(row) + "\n")
 
     def write(self, line: dict) -> None:
-        """Append the line(s) and flush."""
-        self._put(line)
-        self._file.flush()
+        """Append the line(s) and flush. A line that cannot be written (no space) is warned
+        about once and training goes on: every line is also in the checkpoints' history,
+        from which a resume rewrites the file."""
+        try:
+            self._put(line)
+            self._file.flush()
+        except OSError as err:
+            if not self._failed:
+                print(f"warning: could not write {self.path} ({err.strerror or err}); training goes on, and "
+                      "--resume rewrites the file from the last checkpoint", file=sys.stderr)
+            self._failed = True
 
     def close(self) -> None:
         """Close the file."""
         if self._file is not None:
-            self._file.close()
+            with contextlib.suppress(OSError):  # what could not be flushed was warned about
+                self._file.close()
             self._file = None
 
 

@@ -16,7 +16,8 @@ per member, and the table is printed. ``--resume``
 continues a run from its newest good checkpoint, bit-identical on CPU to the run never
 interrupted; a dir that holds a run is never trained over without ``--resume`` or
 ``--overwrite``. Exit status: 0 done, 1 non-finite loss, 2 bad input (before anything is
-compiled), 3 another process of a multi-process run was lost, 130 stopped by Ctrl-C/SIGTERM
+compiled), 3 another process of a multi-process run was lost, 4 a checkpoint or result could
+not be written (the policy is written first), 130 stopped by Ctrl-C/SIGTERM
 (at the next chunk boundary, after saving a checkpoint, or within --stop-within seconds whatever
 it was doing; a second signal ends it at once).
 """
@@ -40,10 +41,18 @@ from seac_jax.checkpoint import IncompatibleCheckpointError, saved_steps
 from seac_jax.data_parallel import layout_problem
 from seac_jax.configs import PRESET_NAMES, Config, config_from_json, preset
 from seac_jax.distributed import DEFAULT_HEARTBEAT_TIMEOUT_S, Cluster, PeerWatch, is_primary, start
-from seac_jax.experiment import format_table, write_results
+from seac_jax.atomic_file import RunFileWriteError
+from seac_jax.experiment import format_table, write_policies, write_results
 from seac_jax.footprint import available_memory, disk_free, footprint, plan_lines, size
 from seac_jax.experiment import run as run_experiment
-from seac_jax.loop import DEFAULT_CHECKPOINT_EVERY, DEFAULT_KEEP, FINAL_EVAL_EPISODES, NonFiniteLossError, TrainingInterrupted
+from seac_jax.loop import (
+    DEFAULT_CHECKPOINT_EVERY,
+    DEFAULT_KEEP,
+    FINAL_EVAL_EPISODES,
+    NonFiniteLossError,
+    SavesFailed,
+    TrainingInterrupted,
+)
 from seac_jax.members import Members, parse_sweep
 from seac_jax.run_dir import (
     CHECKPOINT_DIR,
@@ -58,6 +67,8 @@ from seac_jax.sinks import TensorBoard
 from seac_jax.stopping import EXIT_STOPPED, GRACE_S, StopDeadline
 
 PROG = "python -m seac_jax.train"
+EXIT_NOT_SAVED = 4
+"""The exit status of a run whose checkpoints or results could not all be written."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -317,6 +328,17 @@ def _train_and_write(config: Config, run: RunOptions, members: Members | None, r
     except NonFiniteLossError as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
+    except SavesFailed as err:
+        step = err.history[-1]["env_steps"] if err.history else 0
+        print(f"error: {err}; nothing newer can be saved, so training stops at env step {step}", file=sys.stderr)
+        if is_primary():
+            try:
+                written = write_policies(run_dir, config, members, err.state)
+                print(f"wrote {run_dir}/{', '.join(written)} (the agent at env step {step})", file=sys.stderr)
+            except RunFileWriteError as write_error:
+                print(f"error: {write_error}", file=sys.stderr)
+        print(_kept(run_dir), file=sys.stderr)
+        return EXIT_NOT_SAVED
     except TrainingInterrupted as err:
         print(
             f"stopped at env step {err.history[-1]['env_steps'] if err.history else 0}; checkpoint saved in "
@@ -330,7 +352,9 @@ def _train_and_write(config: Config, run: RunOptions, members: Members | None, r
         watch.failed()
     if not is_primary():
         return 0  # process 0 writes the results
-    written = write_results(run_dir, ex)
+    written, failed = write_results(run_dir, ex)
+    for line in failed:
+        print(f"error: {line}", file=sys.stderr)
     if members is None:
         summary = ", ".join(
             f"{k}={v:.4g}" if isinstance(v, float) and math.isfinite(v) else f"{k}={v}"
@@ -343,7 +367,7 @@ def _train_and_write(config: Config, run: RunOptions, members: Members | None, r
         print(f"final evaluation ({FINAL_EVAL_EPISODES} fresh tasks per member):\n{format_table(ex.table, columns)}")
     print(f"wrote {run_dir}/config.json, metrics.jsonl, {', '.join(written)}, {CHECKPOINT_DIR}/"
           + (f", {TENSORBOARD_DIR}/" if run.tensorboard else ""))
-    return 0
+    return EXIT_NOT_SAVED if failed else 0
 
 
 if __name__ == "__main__":

@@ -1,12 +1,15 @@
 """Faults a user meets, injected for real: two runs on one run dir (live and killed
 claims, in other processes), a config too big for the machine, SIGTERM while compiling,
-mid-chunk and during a save. After each, what was promised is on disk and ``--resume``
+mid-chunk and during a save, and writes that fail (a file-size limit, ``RLIMIT_FSIZE``
+with SIGXFSZ ignored, as a full disk fails them: the first checkpoint, a later one, the
+policy). After each, what was promised is on disk and ``--resume``
 continues from the last good checkpoint."""
 
 from __future__ import annotations
 
 import json
 import os
+import resource
 import signal
 import subprocess
 import sys
@@ -16,6 +19,7 @@ import pytest
 
 from seac_jax import train as train_module
 from seac_jax.checkpoint import saved_steps
+from seac_jax.policy import load as load_policy
 from seac_jax.run_claim import CLAIM_FILE, RunDirInUseError, claim
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -140,6 +144,8 @@ def _resumes_and_finishes(run_dir: str, total: int, *flags: str) -> None:
                               *flags],
                              capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert resumed.returncode == 0, resumed.stderr[-2000:]
+    with open(run_dir + ".resume.log", "w") as log:
+        log.write(resumed.stderr)
     assert json.load(open(os.path.join(run_dir, "final_eval.json")))["env_steps"] == total
 
 
@@ -192,3 +198,69 @@ def test_sigterm_during_a_save_lets_it_finish_and_stops_there(tmp_path):
     assert steps and f"stopped at env step {steps[-1]}; checkpoint saved" in run.output(), run.output()[-2000:]
     assert not [n for n in os.listdir(writing) if not n.isdigit()]  # no partial save left
     _resumes_and_finishes(run.run_dir, 8000, "--total-steps", "8000")
+
+
+def _limited_run(run_dir: str, limit: int, *flags: str) -> subprocess.CompletedProcess:
+    """A CLI run whose every file write beyond ``limit`` bytes fails (EFBIG)."""
+
+    def limit_writes():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return subprocess.run([sys.executable, "-m", "seac_jax.train", *TINY, "--run-dir", run_dir, *flags],
+                          capture_output=True, text=True, timeout=600, cwd=ROOT, preexec_fn=limit_writes)
+
+
+def _no_partial_files(run_dir: str) -> None:
+    checkpoints = os.path.join(run_dir, "checkpoints")
+    assert all(name.isdigit() for name in os.listdir(checkpoints)), os.listdir(checkpoints)
+    assert not [name for name in os.listdir(run_dir) if ".partial" in name]
+
+
+# The tiny state's checkpoint is ~43 kB and its metadata grows by ~0.8 kB per evaluation.
+EVERY_32 = ("--eval-every", "32", "--checkpoint-every", "32", "--keep", "2")
+
+
+@pytest.mark.slow  # ~1 min
+def test_a_first_checkpoint_that_cannot_be_written_warns_then_the_policy_is_kept_and_exit_is_4(tmp_path):
+    run_dir = str(tmp_path / "run")
+    ran = _limited_run(run_dir, 20_000, "--total-steps", "320", *EVERY_32)
+    assert ran.returncode == 4, ran.stderr[-2000:]
+    lines = [line for line in ran.stderr.splitlines() if "could not write the checkpoint" in line]
+    assert lines[0].startswith("warning: could not write the checkpoint ") and "File too large" in lines[0]
+    assert "it needs 4" in lines[0] and "is free; training goes on" in lines[0]
+    assert lines[-1].startswith("error: ") and "training stops at env step 320" in lines[-1] and len(lines) == 2
+    assert "Traceback" not in ran.stderr
+    assert f"wrote {run_dir}/policy.npz (the agent at env step 320)" in ran.stderr
+    assert "no checkpoint was saved yet" in ran.stderr
+    assert load_policy(os.path.join(run_dir, "policy.npz")).meta["elastic"]
+    assert saved_steps(os.path.join(run_dir, "checkpoints")) == []
+    _no_partial_files(run_dir)
+    _resumes_and_finishes(run_dir, 320)  # from the beginning: nothing had been saved
+
+
+@pytest.mark.slow  # ~1.5 min
+def test_a_later_checkpoint_that_cannot_be_written_keeps_the_last_good_one_to_resume_from(tmp_path):
+    run_dir = str(tmp_path / "run")
+    ran = _limited_run(run_dir, 45_000, "--total-steps", "2400", *EVERY_32)
+    assert ran.returncode == 4, ran.stderr[-2000:]
+    assert "Traceback" not in ran.stderr
+    kept = saved_steps(os.path.join(run_dir, "checkpoints"))
+    assert kept and 32 < kept[-1] < 2400, kept  # good ones were written before the metadata outgrew the limit
+    assert f"the last checkpoint is at env step {kept[-1]}" in ran.stderr
+    assert os.path.exists(os.path.join(run_dir, "policy.npz"))
+    _no_partial_files(run_dir)
+    _resumes_and_finishes(run_dir, 2400)
+    assert f"resumed from {os.path.join(run_dir, 'checkpoints', str(kept[-1]))}" in open(run_dir + ".resume.log").read()
+
+
+@pytest.mark.slow  # ~1 min
+def test_a_policy_that_cannot_be_written_is_named_with_the_bytes_and_nothing_partial_is_left(tmp_path):
+    run_dir = str(tmp_path / "run")
+    ran = _limited_run(run_dir, 2_000, "--total-steps", "160", "--eval-every", "32", "--checkpoint-every", "0")
+    assert ran.returncode == 4, ran.stderr[-2000:]
+    assert f"warning: could not write {run_dir}/metrics.jsonl (File too large)" in ran.stderr
+    assert f"error: could not write {run_dir}/policy.npz (File too large): it needs 3" in ran.stderr
+    assert "Traceback" not in ran.stderr
+    assert not os.path.exists(os.path.join(run_dir, "policy.npz"))
+    _no_partial_files(run_dir)
