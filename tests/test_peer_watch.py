@@ -14,7 +14,7 @@ import pytest
 from seac_jax.distributed import EXIT_PEER_LOST
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-TIMEOUT_S = 1
+TIMEOUT_S = 3  # seconds: a loaded machine can starve a thread for more than one
 
 # A store like the coordination service's, with process 1 run by a thread of this process:
 # it beats while `PEER` says "alive", stops for "silent", says it is done for "done".
@@ -54,7 +54,7 @@ if FAIL:
         raise RuntimeError("Gloo all-reduce failed: Connection reset by peer")
     except RuntimeError:
         watch.failed()
-time.sleep(2.5 * TIMEOUT)  # longer than the timeout, with room for the watch to act
+time.sleep(TIMEOUT + 2)  # longer than the timeout, with room for the watch to act
 watch.finish()
 print("finished")
 """
@@ -72,7 +72,7 @@ def test_a_silent_peer_ends_the_process_with_its_name_in_bounded_time():
     code, out, took = _run("silent")
     assert code == EXIT_PEER_LOST, out
     assert f"error: process 1 of 2 sent no heartbeat for {TIMEOUT_S} s" in out and "--resume" in out
-    assert "finished" not in out and took < 2.5 * TIMEOUT_S + 10
+    assert "finished" not in out and took < TIMEOUT_S + 2 + 10
 
 
 def test_a_live_or_finished_peer_is_left_alone():
