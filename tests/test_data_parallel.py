@@ -6,24 +6,26 @@ another order than one device does, so float leaves may differ by rounding, and 
 difference grows with the run; after the short runs here (up to a few hundred updates)
 every float leaf of the final state is within 1e-3 of the one-device run's, relative to
 the leaf's largest magnitude, and integer leaves and keys are equal (measured: <= 5e-6
-after 20 updates on 4 devices, 2.1e-4 after 392 updates on two processes, within 1e-3 after 792). Whole members per device involve no sums across
+after 20 updates on 4 devices, <= 5e-6 on 2, 2.1e-4 after 392 updates on two processes, within 1e-3 after 792). Whole members per device involve no sums across
 devices. Longer runs drift further apart as any chaotic system does; they are the same
 computation, not the same bits.
 """
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+
 import jax
-import numpy as np
 import pytest
 
 from seac_jax import train as train_module
 from seac_jax.algos import make_algorithm
-from seac_jax.checkpoint import to_host
 from seac_jax.data_parallel import layout_problem, mesh_over, state_shardings
 from seac_jax.loop import train
 from seac_jax.programs import run_keys
-from seac_jax.resume import load_checkpoint
 from tests.tiny import tiny_config
 
 TOLERANCE = 1e-3
@@ -94,53 +96,22 @@ def test_bad_device_and_process_flags_exit_2_naming_the_value(flags, needle, tmp
     assert not (tmp_path / "run").exists()
 
 
-def difference(a, b) -> dict:
-    """Worst relative difference of float leaves, and whether every other leaf is equal."""
-    worst, path_of_worst, exact = 0.0, None, True
-    flat_a, _ = jax.tree_util.tree_flatten_with_path(to_host(a))
-    for (path, x), y in zip(flat_a, jax.tree.leaves(to_host(b)), strict=True):
-        if x.dtype.kind == "f":
-            scale = max(float(np.max(np.abs(x))), 1e-12) if x.size else 1.0
-            d = float(np.max(np.abs(x - y))) / scale if x.size else 0.0
-            if d > worst:
-                worst, path_of_worst = d, jax.tree_util.keystr(path)
-        else:
-            exact &= bool(np.array_equal(x, y))
-    return {"relative": worst, "leaf": path_of_worst, "others_equal": exact}
-
-
-def _split_over_devices(state) -> bool:
-    leaves = jax.tree.leaves(state.env_state) + (jax.tree.leaves(state.replay.data) if hasattr(state, "replay") else [])
-    return all(len(x.sharding.device_set) == DEVICES and not x.sharding.is_fully_replicated for x in leaves)
-
-
-# The session's two CPU devices (tests/conftest.py); four, over two processes, in
-# tests/test_multi_process.py.
-DEVICES = 2
-
-
-@pytest.mark.slow  # ~1 min each: compiles the run's programs again for two devices
-@pytest.mark.parametrize("algo", ["seac", "eppo"])
-def test_two_devices_train_as_one_within_tolerance(algo):
-    config = tiny_config(algo)
-    one, _ = train(config, devices=1)
-    many, _ = train(config, devices=DEVICES)
-    assert _split_over_devices(many)
-    assert all(x.sharding.is_fully_replicated for x in jax.tree.leaves(many.actor_params))
-    diff = difference(one, many)
-    assert diff["relative"] <= TOLERANCE and diff["others_equal"], diff
-
-
-@pytest.mark.slow  # ~1 min: the vmapped programs for two devices, and a checkpoint
-def test_whole_members_per_device_train_as_vmapped_and_checkpoint_layout_free(tmp_path):
-    config = tiny_config("seac")
-    seeds = list(range(DEVICES))
-    stacked, _ = train(config, seeds=seeds, devices=1)
-    by_member, _ = train(config, seeds=seeds, devices=DEVICES, run_dir=str(tmp_path / "run"))
-    assert all(len(x.sharding.device_set) == DEVICES for x in jax.tree.leaves(by_member.actor_params))
-    diff = difference(stacked, by_member)
-    assert diff["relative"] <= TOLERANCE and diff["others_equal"], diff
-    # A checkpoint holds the whole state whatever the layout: restored without a mesh it
-    # is the split run's final state, byte for byte.
-    _, restored, _ = load_checkpoint(str(tmp_path / "run"), report=lambda _: None)
-    assert difference(by_member, restored) == {"relative": 0.0, "leaf": None, "others_equal": True}
+# In a process of its own: compiled beside the slow session's other programs, the mesh
+# programs were followed by a segfault in XLA's executable serialization (twice, in CI).
+@pytest.mark.slow  # ~4 min: compiles every program again for 2 devices
+def test_two_devices_train_as_one_within_tolerance(tmp_path):
+    out = tmp_path / "out.json"
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    proc = subprocess.run(
+        [sys.executable, "-m", "tests.data_parallel_check", "2", str(out), str(tmp_path / "run")],
+        capture_output=True, text=True, timeout=1200, env=env, cwd=os.path.dirname(os.path.dirname(__file__)),
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    results = json.loads(out.read_text())
+    for algo in ("seac", "eppo"):
+        r = results[algo]
+        assert r["split"] and r["params_replicated"], r
+        assert r["relative"] <= TOLERANCE and r["others_equal"], r
+    assert results["members_over_devices"]["member_per_device"]
+    assert results["members_over_devices"]["relative"] <= TOLERANCE and results["members_over_devices"]["others_equal"]
+    assert results["checkpoint"] == {"relative": 0.0, "leaf": None, "others_equal": True}

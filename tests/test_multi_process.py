@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 from seac_jax.resume import load_checkpoint
-from tests.test_data_parallel import TOLERANCE, difference
+from tests.data_parallel_check import difference
+from tests.test_data_parallel import TOLERANCE
 
 pytestmark = pytest.mark.slow  # ~3 min: two two-process starts and a reference run
 
