@@ -26,7 +26,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from seac_jax.devices import ENV_AXIS
+from seac_jax.devices import ENV_AXIS, env_mesh
 
 # Which axis of a state's field is its env axis (after any leading member axis). Every
 # trainer state names its per-env parts this way; other leaves are replicated.
@@ -36,12 +36,8 @@ ENV_AXIS_OF_FIELD = {"env_state": 0, "replay": 1}
 def mesh_over(devices: int | None = None) -> Mesh | None:
     """A 1-D mesh over the first ``devices`` of all processes' devices (default all);
     None for one device, which runs the unsharded programs."""
-    available = jax.devices()
-    n = len(available) if devices is None else devices
-    if not 1 <= n <= len(available):
-        raise ValueError(f"devices={n} must be in [1, {len(available)}] (the devices JAX sees: "
-                         f"{len(available)} {available[0].platform.upper()})")
-    return None if n == 1 else Mesh(np.asarray(available[:n]), (ENV_AXIS,))
+    mesh = env_mesh(devices, every_process=True)
+    return None if mesh.devices.size == 1 else mesh
 
 
 def _field(path) -> str | None:
@@ -57,14 +53,17 @@ def members_over_devices(mesh: Mesh | None, members: int | None) -> bool:
     return mesh is not None and members is not None and members % mesh.devices.size == 0
 
 
-def layout_problem(num_envs: int, devices: int, members: int | None = None) -> str | None:
-    """Why a run cannot be split over ``devices`` (None: it can)."""
+def layout_problem(num_envs: int, devices: int, members: int | None = None,
+                   names: tuple[str, str] = ("num_envs=", "devices")) -> str | None:
+    """Why a run cannot be split over ``devices`` (None: it can); ``names`` are how the
+    caller spells the env count and the devices (the CLI: its flags)."""
+    envs_name, devices_name = names
     if devices < 1:
         return f"devices={devices} must be >= 1"
     if devices == 1 or (members is not None and members % devices == 0) or num_envs % devices == 0:
         return None
-    what = f"num_envs={num_envs}" + (f" (or the {members} members)" if members is not None else "")
-    return f"{what} must be a multiple of the {devices} devices to split over them"
+    what = f"{envs_name}{num_envs}" + (f" (or the {members} members)" if members is not None else "")
+    return f"{what} must be a multiple of the {devices} {devices_name} to split over them"
 
 
 def state_shardings(state: Any, mesh: Mesh, members: int | None = None) -> Any:

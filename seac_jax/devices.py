@@ -39,12 +39,18 @@ def use_cpu_cores(count: int | None = None) -> int:
     return len(jax.local_devices())
 
 
-def env_mesh(num_devices: int | None = None) -> Mesh:
-    """A 1-D mesh over the first ``num_devices`` local devices (default: all) for the env axis."""
-    devices = jax.local_devices()
+def env_mesh(num_devices: int | None = None, *, every_process: bool = False) -> Mesh:
+    """A 1-D mesh over the first ``num_devices`` devices (default: all) for the env axis.
+
+    The devices are this process's (``jax.local_devices()``), or with ``every_process``
+    all processes' (``jax.devices()``), as data-parallel training uses.
+    """
+    devices = jax.devices() if every_process else jax.local_devices()
     n = len(devices) if num_devices is None else num_devices
     if not 1 <= n <= len(devices):
-        raise ValueError(f"num_devices must be in [1, {len(devices)}] (the local devices), got {n}")
+        whose = "of every process" if every_process else "local"
+        raise ValueError(f"devices={n} must be in [1, {len(devices)}] (the {whose} devices JAX sees: "
+                         f"{len(devices)} {devices[0].platform.upper()})")
     return Mesh(np.asarray(devices[:n]), (ENV_AXIS,))
 
 

@@ -49,16 +49,26 @@ class Experiment:
 
     def state(self, i: int = 0):
         """The train state of member ``i``."""
-        return self.states if self.members is None else jax.tree.map(lambda x: x[i], self.states)
+        return member_state(self.states, self.members, i)
 
     def member_config(self, i: int = 0) -> Config:
         """The config member ``i`` was trained with (its seed and setting in place)."""
-        return self.config if self.members is None else self.members.config(self.config, i)
+        return member_config(self.config, self.members, i)
 
     def curve(self, i: int = 0) -> list[dict]:
         """Member ``i``'s evaluations: env_steps, wall_time and the evaluation summary."""
         lines = member_lines(self.history, self.members)[i]
         return [{"env_steps": ln["env_steps"], "wall_time": ln["wall_time"], **ln["eval"]} for ln in lines]
+
+
+def member_state(states, members: Members | None, i: int):
+    """Member ``i``'s train state out of the stacked ones (a plain run's is the state itself)."""
+    return states if members is None else jax.tree.map(lambda x: x[i], states)
+
+
+def member_config(config: Config, members: Members | None, i: int) -> Config:
+    """The config member ``i`` trains with (a plain run's is ``config``)."""
+    return config if members is None else members.config(config, i)
 
 
 def member_lines(history: list[dict], members: Members | None) -> list[list[dict]]:
@@ -102,9 +112,14 @@ def run(
     several = seeds is not None or bool(sweep)
     members = Members.of(config, seeds, sweep) if several else None
     states, history = train(config, seeds=seeds, sweep=sweep, **train_kwargs)
+    return evaluated(config, members, states, history, episodes, devices=train_kwargs.get("devices", 1))
+
+
+def evaluated(config: Config, members: Members | None, states, history: list[dict],
+              episodes: int = FINAL_EVAL_EPISODES, devices: int = 1) -> Experiment:
+    """The experiment of trained ``states``: every member evaluated on ``episodes`` fresh tasks, tabulated."""
     t0 = time.perf_counter()
-    final, per_task = final_evaluation(config, states, episodes, members, per_task=True,
-                                       devices=train_kwargs.get("devices", 1))
+    final, per_task = final_evaluation(config, states, episodes, members, per_task=True, devices=devices)
     table = results_table(config, members, history, final, time.perf_counter() - t0)
     return Experiment(config, members, states, history, table, per_task)
 
@@ -120,15 +135,16 @@ def write_policies(run_dir: str, config: Config, members: Members | None, states
         return ["policy.npz"]
     os.makedirs(os.path.join(run_dir, POLICIES_DIR), exist_ok=True)
     for i, name in enumerate(members.names()):
-        export(jax.tree.map(lambda x, i=i: x[i], states), os.path.join(run_dir, POLICIES_DIR, f"{name}.npz"),
-               make_env(members.config(config, i)).params)
+        export(member_state(states, members, i), os.path.join(run_dir, POLICIES_DIR, f"{name}.npz"),
+               make_env(member_config(config, members, i)).params)
     return [f"{POLICIES_DIR}/"]
 
 
-def write_results(run_dir: str, ex: Experiment) -> tuple[list[str], list[str]]:
-    """The policies first (they are small, and what a run is for), then final_eval.json and
-    (several members) results.csv, each whole or not at all; the names written and one
-    line per file that could not be (path, bytes needed, bytes free)."""
+def write_results(run_dir: str, ex: Experiment, policies: bool = True) -> tuple[list[str], list[str]]:
+    """The policies first (they are small, and what a run is for; ``policies=False``: they
+    were written already), then final_eval.json and (several members) results.csv, each
+    whole or not at all; the names written and one line per file that could not be (path,
+    bytes needed, bytes free)."""
     written, failed = [], []
 
     def attempt(write) -> None:
@@ -137,7 +153,8 @@ def write_results(run_dir: str, ex: Experiment) -> tuple[list[str], list[str]]:
         except RunFileWriteError as err:
             failed.append(str(err))
 
-    attempt(lambda: write_policies(run_dir, ex.config, ex.members, ex.states))
+    if policies:
+        attempt(lambda: write_policies(run_dir, ex.config, ex.members, ex.states))
     final = {k: v for k, v in ex.table[0].items() if k != "seed"} if ex.members is None else {"members": ex.table}
     attempt(lambda: _write(os.path.join(run_dir, "final_eval.json"), json.dumps(final, indent=2)))
     if ex.members is not None:

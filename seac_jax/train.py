@@ -42,7 +42,7 @@ from seac_jax.data_parallel import layout_problem
 from seac_jax.configs import PRESET_NAMES, Config, config_from_json, preset
 from seac_jax.distributed import DEFAULT_HEARTBEAT_TIMEOUT_S, Cluster, PeerWatch, is_primary, start
 from seac_jax.atomic_file import RunFileWriteError
-from seac_jax.experiment import format_table, write_policies, write_results
+from seac_jax.experiment import Experiment, evaluated, format_table, write_policies, write_results
 from seac_jax.footprint import available_memory, disk_free, footprint, plan_lines, size
 from seac_jax.experiment import run as run_experiment
 from seac_jax.loop import (
@@ -258,9 +258,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not run.stop_within > 0:
         _error(f"--stop-within {run.stop_within} must be > 0 (seconds)")
     devices, watch = _join(run)
-    problem = layout_problem(config.num_envs, devices, len(members) if members is not None else None)
+    problem = layout_problem(config.num_envs, devices, len(members) if members is not None else None,
+                             names=("--num-envs ", "devices (--devices)"))
     if problem is not None:
-        _error(problem.replace("num_envs=", "--num-envs ").replace(" devices ", " devices (--devices) "))
+        _error(problem)
     layout = members.to_json() if members is not None else None
     run_dir = run.run_dir or default_run_dir(config.algo, config.seed, layout)
     if _fits(config, run, members, run_dir):
@@ -309,7 +310,12 @@ def _kept(run_dir: str) -> str:
     steps = saved_steps(os.path.join(run_dir, CHECKPOINT_DIR))
     if not steps:
         return "no checkpoint was saved yet"
-    return f"the last checkpoint is at env step {steps[-1]}; resume with: {PROG} --run-dir {run_dir} --resume"
+    return f"the last checkpoint is at env step {steps[-1]}; {_resume_line(run_dir)}"
+
+
+def _resume_line(run_dir: str) -> str:
+    """The command that continues the run in ``run_dir``."""
+    return f"resume with: {PROG} --run-dir {run_dir} --resume"
 
 
 def _train_and_write(config: Config, run: RunOptions, members: Members | None, run_dir: str, sinks: list,
@@ -332,19 +338,12 @@ def _train_and_write(config: Config, run: RunOptions, members: Members | None, r
         step = err.history[-1]["env_steps"] if err.history else 0
         print(f"error: {err}; nothing newer can be saved, so training stops at env step {step}", file=sys.stderr)
         if is_primary():
-            try:
-                written = write_policies(run_dir, config, members, err.state)
-                print(f"wrote {run_dir}/{', '.join(written)} (the agent at env step {step})", file=sys.stderr)
-            except RunFileWriteError as write_error:
-                print(f"error: {write_error}", file=sys.stderr)
+            _write_after_failed_saves(config, members, run_dir, err, step, devices)
         print(_kept(run_dir), file=sys.stderr)
         return EXIT_NOT_SAVED
     except TrainingInterrupted as err:
-        print(
-            f"stopped at env step {err.history[-1]['env_steps'] if err.history else 0}; checkpoint saved in "
-            f"{err.checkpoint_dir}\nresume with: {PROG} --run-dir {run_dir} --resume",
-            file=sys.stderr,
-        )
+        print(f"stopped at env step {err.history[-1]['env_steps'] if err.history else 0}; checkpoint saved in "
+              f"{err.checkpoint_dir}\n{_resume_line(run_dir)}", file=sys.stderr)
         return EXIT_STOPPED
     except Exception:
         if watch is None:
@@ -353,22 +352,41 @@ def _train_and_write(config: Config, run: RunOptions, members: Members | None, r
     if not is_primary():
         return 0  # process 0 writes the results
     written, failed = write_results(run_dir, ex)
+    _print_results(ex, run_dir, written, failed, run.tensorboard)
+    return EXIT_NOT_SAVED if failed else 0
+
+
+def _write_after_failed_saves(config: Config, members: Members | None, run_dir: str, err: SavesFailed,
+                              step: int, devices: int) -> None:
+    """What a run whose checkpoints can no longer be saved still writes: the policy first
+    (small, and what the run is for), then the final evaluation of the agent it has."""
+    try:
+        written = write_policies(run_dir, config, members, err.state)
+        print(f"wrote {run_dir}/{', '.join(written)} (the agent at env step {step})", file=sys.stderr)
+    except RunFileWriteError as write_error:
+        print(f"error: {write_error}", file=sys.stderr)
+    ex = evaluated(config, members, err.state, err.history, FINAL_EVAL_EPISODES, devices)
+    written, failed = write_results(run_dir, ex, policies=False)
+    _print_results(ex, run_dir, written, failed, tensorboard=False)
+
+
+def _print_results(ex: Experiment, run_dir: str, written: list[str], failed: list[str], tensorboard: bool) -> None:
+    """The final evaluation (a line, or a table of members) and what was written."""
     for line in failed:
         print(f"error: {line}", file=sys.stderr)
-    if members is None:
+    if ex.members is None:
         summary = ", ".join(
             f"{k}={v:.4g}" if isinstance(v, float) and math.isfinite(v) else f"{k}={v}"
             for k, v in ex.table[0].items() if k != "seed"
         )
         print(f"final evaluation ({FINAL_EVAL_EPISODES} fresh tasks): {summary}")
     else:
-        columns = ["seed", *members.fields, "success_rate", "crash_rate", "mean_return", "median_control_steps",
+        columns = ["seed", *ex.members.fields, "success_rate", "crash_rate", "mean_return", "median_control_steps",
                    "mean_control_steps", "mean_task_time", "time_to_95"]
         print(f"final evaluation ({FINAL_EVAL_EPISODES} fresh tasks per member):\n{format_table(ex.table, columns)}")
-    print(f"wrote {run_dir}/config.json, metrics.jsonl, {', '.join(written)}, {CHECKPOINT_DIR}/"
-          + (f", {TENSORBOARD_DIR}/" if run.tensorboard else ""))
-    return EXIT_NOT_SAVED if failed else 0
-
+    if written:
+        print(f"wrote {run_dir}/config.json, metrics.jsonl, {', '.join(written)}, {CHECKPOINT_DIR}/"
+              + (f", {TENSORBOARD_DIR}/" if tensorboard else ""))
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -44,7 +44,7 @@ def test_sharded_rollout_equals_one_device(num_envs):
 
 def test_bad_device_requests_name_the_value():
     n = len(jax.local_devices())
-    with pytest.raises(ValueError, match=rf"num_devices must be in \[1, {n}\].*got {n + 1}"):
+    with pytest.raises(ValueError, match=rf"devices={n + 1} must be in \[1, {n}\] \(the local devices"):
         env_mesh(n + 1)
     with pytest.raises(ValueError, match="divisible by 2 devices, got shape \\(3,\\)"):
         shard_envs(jnp.zeros(3), env_mesh(2))

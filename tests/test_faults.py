@@ -1,5 +1,5 @@
-"""Faults a user meets, injected for real: two runs on one run dir (live and killed
-claims, in other processes), a config too big for the machine, SIGTERM while compiling,
+"""Faults a user meets, injected for real: two runs on one run dir (started at once, a
+live and a killed claim, in other processes), a config too big for the machine, SIGTERM while compiling,
 mid-chunk and during a save, and writes that fail (a file-size limit, ``RLIMIT_FSIZE``
 with SIGXFSZ ignored, as a full disk fails them: the first checkpoint, a later one, the
 policy). After each, what was promised is on disk and ``--resume``
@@ -78,6 +78,40 @@ def test_a_claim_left_by_a_killed_process_is_taken_over_and_a_clean_end_leaves_n
             pass
         assert open(os.path.join(run_dir, CLAIM_FILE)).read().startswith(f"pid {os.getpid()} on ")
     assert len(said) == 1 and f"pid {dead.pid} on" in said[0] and "taking it over" in said[0]
+    assert not os.path.exists(os.path.join(run_dir, CLAIM_FILE))
+
+
+# run_claim.py loaded on its own (it imports nothing of seac_jax), so the racers start fast.
+_RACE = """
+import importlib.util, os, sys, time
+spec = importlib.util.spec_from_file_location("run_claim", os.path.join(sys.argv[1], "seac_jax", "run_claim.py"))
+run_claim = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(run_claim)
+print("ready", flush=True)
+while not os.path.exists(sys.argv[3]):
+    time.sleep(0.001)
+try:
+    with run_claim.claim(sys.argv[2]):
+        print("claimed", flush=True)
+        time.sleep(3)
+except run_claim.RunDirInUseError as err:
+    print(err, flush=True)
+"""
+
+
+def test_runs_started_at_once_on_one_run_dir_one_claims_it_and_the_others_name_it(tmp_path):
+    run_dir, go = str(tmp_path / "run"), str(tmp_path / "go")
+    racers = [subprocess.Popen([sys.executable, "-c", _RACE, ROOT, run_dir, go], stdout=subprocess.PIPE, text=True)
+              for _ in range(4)]
+    for racer in racers:
+        assert racer.stdout.readline().strip() == "ready"
+    open(go, "w").close()
+    said = {racer.pid: racer.communicate(timeout=60)[0].strip() for racer in racers}
+    winners = [pid for pid, line in said.items() if line == "claimed"]
+    assert len(winners) == 1, said
+    for pid, line in said.items():
+        if pid != winners[0]:
+            assert f"in use by another run (pid {winners[0]} on " in line, said
     assert not os.path.exists(os.path.join(run_dir, CLAIM_FILE))
 
 
@@ -222,7 +256,7 @@ EVERY_32 = ("--eval-every", "32", "--checkpoint-every", "32", "--keep", "2")
 
 
 @pytest.mark.slow  # ~1 min
-def test_a_first_checkpoint_that_cannot_be_written_warns_then_the_policy_is_kept_and_exit_is_4(tmp_path):
+def test_a_first_checkpoint_that_cannot_be_written_warns_then_the_policy_and_evaluation_are_kept_and_exit_is_4(tmp_path):
     run_dir = str(tmp_path / "run")
     ran = _limited_run(run_dir, 20_000, "--total-steps", "320", *EVERY_32)
     assert ran.returncode == 4, ran.stderr[-2000:]
@@ -234,6 +268,8 @@ def test_a_first_checkpoint_that_cannot_be_written_warns_then_the_policy_is_kept
     assert f"wrote {run_dir}/policy.npz (the agent at env step 320)" in ran.stderr
     assert "no checkpoint was saved yet" in ran.stderr
     assert load_policy(os.path.join(run_dir, "policy.npz")).meta["elastic"]
+    assert "final evaluation (" in ran.stdout  # the agent it has is still evaluated and the result kept
+    assert json.load(open(os.path.join(run_dir, "final_eval.json")))["env_steps"] == 320
     assert saved_steps(os.path.join(run_dir, "checkpoints")) == []
     _no_partial_files(run_dir)
     _resumes_and_finishes(run_dir, 320)  # from the beginning: nothing had been saved

@@ -19,6 +19,7 @@ import jax
 import numpy as np
 import pytest
 
+from seac_jax.checkpoint import saved_steps
 from seac_jax.resume import load_checkpoint
 from tests.data_parallel_check import difference
 from tests.test_data_parallel import TOLERANCE
@@ -84,8 +85,7 @@ def _start(run_dir: str, port: int, *extra: str) -> list[_Process]:
 
 
 def _checkpoints(run_dir: str) -> list[int]:
-    path = os.path.join(run_dir, "checkpoints")
-    return sorted(int(d) for d in os.listdir(path) if d.isdigit()) if os.path.isdir(path) else []
+    return saved_steps(os.path.join(run_dir, "checkpoints"))
 
 
 def _wait_for_checkpoint(run_dir: str, after: int, procs, timeout: float = 400) -> int:
