@@ -48,6 +48,7 @@ def peer():
         store.key_value_increment(f"{KEY_PREFIX}/beat/1", 1)
         time.sleep(0.05)
 threading.Thread(target=peer, daemon=True).start()
+print(f"watching from {time.monotonic()}", flush=True)  # the bound counts from here, not the imports
 watch = PeerWatch(Cluster("127.0.0.1:1", 2, 0, TIMEOUT), client=store).start()
 if FAIL:
     try:
@@ -61,11 +62,16 @@ print("finished")
 
 
 def _run(peer: str, fail: bool = False, broken: bool = False) -> tuple[int, str, float]:
-    start = time.monotonic()
+    """The exit status, the output, and the seconds from the watch's start to the end
+    (CLOCK_MONOTONIC is one clock for every process; a loaded machine's slow imports do
+    not count)."""
     argv = [peer, "fail" if fail else "-", "broken" if broken else "-", str(TIMEOUT_S)]
     proc = subprocess.run([sys.executable, "-c", _SCRIPT, *argv],
-                          capture_output=True, text=True, timeout=60, cwd=ROOT)
-    return proc.returncode, proc.stderr + proc.stdout, time.monotonic() - start
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+    end = time.monotonic()
+    started = [float(line.split()[-1]) for line in proc.stdout.splitlines() if line.startswith("watching from ")]
+    assert started, proc.stderr[-2000:]
+    return proc.returncode, proc.stderr + proc.stdout, end - started[0]
 
 
 def test_a_silent_peer_ends_the_process_with_its_name_in_bounded_time():
