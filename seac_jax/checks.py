@@ -54,6 +54,21 @@ def optional(check: Check) -> Check:
     return lambda value: None if value is None else (None if check(value) is None else f"{check(value)} or None")
 
 
+def optional_range(check: Check) -> Check:
+    """None, or (low, high) with both passing ``check`` and low <= high."""
+
+    def range_check(value) -> str | None:
+        if value is None:
+            return None
+        what = f"must be None or (low, high) with low <= high, each {check(float('nan')) or 'a number'}"
+        if not (isinstance(value, (tuple, list)) and len(value) == 2):
+            return what
+        low, high = value
+        return what if check(low) or check(high) or low > high else None
+
+    return range_check
+
+
 def widths(value) -> str | None:
     """A non-empty tuple of positive integers."""
     ok = len(value) > 0 and all(isinstance(w, int) and w > 0 for w in value)

@@ -54,7 +54,7 @@ def _env_problem(env) -> str | None:
     if not isinstance(env, EnvParams):
         return "must be a seac_jax.EnvParams"
     issue = env.problem()
-    return None if issue is None else f"(env.{issue})"
+    return None if issue is None else f"env.{issue}"
 
 
 # --------------------------------------------------------------------------- configs
@@ -127,8 +127,7 @@ class CommonConfig:
         """This config with seed 0 and every traced value at its default: what the compiled
         programs depend on (the rest enters them as data)."""
         values = {f.name: f.default for f in traced_fields(type(self)) if f.name != "env"}
-        env = EnvParams(max_steps=self.env.max_steps, substeps=self.env.substeps, goal_on_path=self.env.goal_on_path)
-        return dataclasses.replace(self, seed=0, env=env, **values)
+        return dataclasses.replace(self, seed=0, env=self.env.structure(), **values)
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field, its value and what is allowed."""
@@ -138,6 +137,8 @@ class CommonConfig:
         for f in dataclasses.fields(self):
             check = f.metadata.get("check")
             problem = check(getattr(self, f.name)) if check is not None else None
+            if problem and f.name == "env" and isinstance(self.env, EnvParams):
+                raise ValueError(problem)  # names the env field itself, not the whole EnvParams
             if problem:
                 raise ValueError(f"{f.name}={getattr(self, f.name)!r} {problem}")
         self.check_relations()
@@ -382,5 +383,5 @@ def config_from_json(values: dict) -> Config:
         unknown = sorted(set(values["env"]) - env_names)
         if unknown:
             raise ValueError(f"unknown env fields {unknown}; EnvParams has {sorted(env_names)}")
-        values["env"] = EnvParams(**values["env"])
+        values["env"] = EnvParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in values["env"].items()})
     return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})

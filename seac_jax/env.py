@@ -39,7 +39,9 @@ from flax import struct
 
 # simulate_action and integrate_batch are not used here: they are re-exported, since
 # callers import the physics entry points from seac_jax.env.
+from seac_jax import episode_physics
 from seac_jax.env_params import EnvParams
+from seac_jax.episode_physics import EpisodePhysics
 from seac_jax.physics import StepOutcome, integrate_batch, simulate_action, simulate_step, simulate_step_batch  # noqa: F401
 from seac_jax.physics.batched import all_batched, broadcast_unbatched, over_flagged, plain_vmap_rule, put_rows, take_rows
 
@@ -66,6 +68,9 @@ class EnvState:
     """Simulated time elapsed in this episode, s."""
     key: jax.Array
     """PRNG key for the next task drawn by auto-reset."""
+    episode: EpisodePhysics | None = None
+    """This episode's mass, friction and force limit when they vary
+    (``seac_jax.episode_physics``); None with the fixed physics of ``EnvParams``."""
 
 
 def _sanitize(x: jax.Array, low, high) -> jax.Array:
@@ -118,7 +123,8 @@ def observe(params: EnvParams, s: EnvState) -> jax.Array:
             s.goal / half,
             s.vel / params.max_speed,
             jnp.reshape(s.last_duration / params.max_duration, (1,)),
-            s.last_force / params.force_limit,
+            # The commanded fraction of the force limit (this episode's, if it varies).
+            s.last_force / (params.force_limit if s.episode is None else s.episode.force_limit),
         ]
     )
 
@@ -186,6 +192,7 @@ class PointMassEnv(Env):
         """Start a fresh task from ``rng``."""
         task_key, next_key = jax.random.split(rng)
         start, goal, obstacle = sample_task(self.params, task_key)
+        episode = episode_physics.draw(self.params, task_key)
         s = EnvState(
             pos=start,
             vel=jnp.zeros((2,), jnp.float32),
@@ -196,6 +203,7 @@ class PointMassEnv(Env):
             control_steps=jnp.zeros((), jnp.int32),
             task_time=jnp.zeros((), jnp.float32),
             key=next_key,
+            episode=episode,
         )
         zero = jnp.zeros((), jnp.float32)
         metrics = {
@@ -232,8 +240,13 @@ class PointMassEnv(Env):
         """Apply one action; a finished task (done == 1) is left unchanged."""
         self.check_inputs(state, action)
         s: EnvState = state.pipeline_state
-        duration, force = self.action_to_command(action)
-        out = simulate_step(self.params, s.pos, s.vel, force, duration, s.goal, s.obstacle)
+        if s.episode is None:
+            duration, force = self.action_to_command(action)
+            out = simulate_step(self.params, s.pos, s.vel, force, duration, s.goal, s.obstacle)
+        else:
+            duration, force = self.with_params(episode_physics.constants(self.params, s.episode)).action_to_command(action)
+            out = episode_physics.simulate_episode_step(self.params, s.episode, s.task_time, s.pos, s.vel, force,
+                                                        duration, s.goal, s.obstacle)
         return self._after_step(state, duration, force, out)
 
     def _after_step(self, state: State, duration, force, out: StepOutcome) -> State:

@@ -12,12 +12,18 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from seac_jax.checks import Check, finite_float, in_range, positive_float, positive_int
+from seac_jax.checks import Check, finite_float, in_range, optional_range, positive_float, positive_int
 
 
 def constant(default: float, check: Check):
     """A traced constant (a pytree leaf, so it can be vmapped over) and what it allows."""
     return struct.field(pytree_node=True, default=default, metadata={"check": check})
+
+
+def range_constant(check: Check):
+    """An optional (low, high) range of a constant, drawn from per episode (None: off); its
+    bounds are traced, whether it is set is part of the compiled program."""
+    return struct.field(pytree_node=True, default=None, metadata={"check": optional_range(check), "range": True})
 
 
 def static_constant(default, check: Check | None = None):
@@ -76,6 +82,20 @@ class EnvParams:
     """Weight of the per-step energy cost."""
     alpha_time: float = constant(1.0, finite_float)
     """Weight of the time cost per second the step lasted."""
+    mass_range: tuple[float, float] | None = range_constant(positive_float)
+    """Draw each episode's mass uniformly from [low, high] kg (None: always ``mass``)."""
+    friction_range: tuple[float, float] | None = range_constant(in_range(0.0, 10.0))
+    """Draw each episode's friction coefficient uniformly from [low, high] (None: always
+    ``friction_coefficient``)."""
+    force_limit_range: tuple[float, float] | None = range_constant(positive_float)
+    """Draw each episode's force limit uniformly from [low, high] N (None: always
+    ``force_limit``); actions in [-1, 1] scale onto the episode's limit."""
+    mass_change_range: tuple[float, float] | None = range_constant(positive_float)
+    """Change the mass once in each episode, at a moment drawn uniformly in
+    [0, mass_change_within] s, to a mass drawn uniformly from [low, high] kg; position
+    and velocity carry on (a payload released at zero relative speed). None: no change."""
+    mass_change_within: float = constant(1.0, positive_float)
+    """The mass change comes within this much simulated time of the episode's start, s."""
     max_steps: int = static_constant(500, positive_int)
     """Control steps per episode before truncation (static)."""
     substeps: int = static_constant(5, positive_int)
@@ -98,6 +118,14 @@ class EnvParams:
         if self.min_duration > self.max_duration:
             return f"min_duration={self.min_duration!r} must be <= max_duration={self.max_duration!r}"
         return None
+
+    def structure(self) -> EnvParams:
+        """These constants with every traced number at its default: what a compiled program
+        depends on (the static fields, and which ranges are set; their bounds are kept too,
+        since a program could not tell them from a default)."""
+        kept = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                if not f.metadata.get("pytree_node", True) or f.metadata.get("range")}
+        return EnvParams(**kept)
 
     @property
     def friction_force(self) -> jax.Array:

@@ -29,7 +29,8 @@ Sweep = Mapping[str, Sequence[float]]
 
 def env_number_fields() -> tuple[str, ...]:
     """The env constants that are traced numbers (sweepable)."""
-    return tuple(f.name for f in dataclasses.fields(EnvParams) if f.metadata.get("pytree_node", True))
+    return tuple(f.name for f in dataclasses.fields(EnvParams)
+                 if f.metadata.get("pytree_node", True) and not f.metadata.get("range"))
 
 
 def sweepable_fields(config: Config) -> tuple[str, ...]:
@@ -44,11 +45,13 @@ def _canonical(config: Config, name: str) -> str:
         return bare
     fields = {f.name for f in dataclasses.fields(config)} | {f"env.{f.name}" for f in dataclasses.fields(EnvParams)}
     static = [f.name for f in dataclasses.fields(EnvParams) if not f.metadata.get("pytree_node", True)]
-    why = (
-        "is static (it changes the compiled program: run each value on its own)"
-        if name in fields or bare in static
-        else f"is not a field of {config.algo}'s config or of the env"
-    )
+    ranges = [f.name for f in dataclasses.fields(EnvParams) if f.metadata.get("range")]
+    if bare in ranges:
+        why = f"is a (low, high) range, not a number: set it for the run with --env.{bare.replace('_', '-')} LOW HIGH"
+    elif name in fields or bare in static:
+        why = "is static (it changes the compiled program: run each value on its own)"
+    else:
+        why = f"is not a field of {config.algo}'s config or of the env"
     raise ValueError(f"cannot sweep {name!r}: it {why}; sweepable fields: {', '.join(sweepable_fields(config))}")
 
 
@@ -85,7 +88,9 @@ def hp_axes(config: Config, fields: Sequence[str]):
     base = config.hyperparams()
     return base._replace(
         **{name: (0 if name in fields else None) for name in base._fields if name != "env"},
-        env=base.env.replace(**{name: (0 if name in fields else None) for name in env_number_fields()}),
+        # Ranges (never swept) are given None too: a prefix that maps none of their bounds.
+        env=base.env.replace(**{f.name: (0 if f.name in fields else None) for f in dataclasses.fields(EnvParams)
+                                if f.metadata.get("pytree_node", True)}),
     )
 
 

@@ -31,7 +31,8 @@ ENV_UNITS = {
     "max_speed": "m/s", "min_duration": "s", "max_duration": "s", "obstacle_radius": "m", "goal_radius": "m",
     "spawn_separation": "m", "goal_reward": "reward", "crash_reward": "reward", "distance_penalty": "reward/m",
     "energy_per_step": "J", "alpha_task": "1", "alpha_energy": "reward/J", "alpha_time": "reward/s",
-    "max_steps": "control steps", "substeps": "phases", "goal_on_path": "bool",
+    "mass_range": "kg", "friction_range": "1", "force_limit_range": "N", "mass_change_range": "kg",
+    "mass_change_within": "s", "max_steps": "control steps", "substeps": "phases", "goal_on_path": "bool",
 }
 
 
@@ -77,6 +78,8 @@ def env_params_table() -> str:
     rows = []
     for f in dataclasses.fields(EnvParams):
         kind = "traced" if f.metadata.get("pytree_node", True) else "static"
+        if f.metadata.get("range"):
+            kind = "traced range (set or not: static)"
         rows.append([f"`{f.name}`", f"`{_value(f.default)}`", ENV_UNITS.get(f.name, "?"), kind, docs.get(f.name, "")])
     return _table(["field", "default", "unit", "kind", "meaning"], rows)
 
