@@ -46,8 +46,11 @@ def test_an_unknown_config_key_is_named_with_the_valid_ones():
 
 
 def test_a_bad_env_constant_is_named():
-    with pytest.raises(ValueError, match=r"env=.*\(env.friction_coefficient=-0.1 must be in \[0.0, 10.0\]\)"):
+    # The env field alone is named, not the whole EnvParams.
+    with pytest.raises(ValueError, match=r"^env.friction_coefficient=-0.1 must be in \[0.0, 10.0\]$"):
         default_preset("seac", env=EnvParams(friction_coefficient=-0.1)).validate()
+    with pytest.raises(ValueError, match=r"^env.mass_range=\(30.0, 10.0\) must be None or \(low, high\) with low <= high"):
+        default_preset("seac", env=EnvParams(mass_range=(30.0, 10.0))).validate()
 
 
 def test_an_old_config_json_with_substeps_still_reads():

@@ -46,7 +46,7 @@ def test_a_field_given_twice_is_refused():
         ({"learning_rate": [1e-3]}, "not a field of seac's config"),  # a PPO field
         ({"alpha_energy": ["a lot"]}, "value 'a lot' must be a finite number"),
         ({"alpha_energy": [float("nan")]}, "must be a finite number"),
-        ({"mass": [10.0, -1.0]}, r"setting \{'mass': -1.0\}: env=.*\(env.mass=-1.0 must be a finite number > 0\)"),
+        ({"mass": [10.0, -1.0]}, r"setting \{'mass': -1.0\}: env.mass=-1.0 must be a finite number > 0$"),
         ({"gamma": [0.9, 1.0]}, r"setting \{'gamma': 1.0\}: gamma=1.0 must be in \[0.0, 1.0\)"),
         ({"mass": []}, "has no values"),
     ],
