@@ -87,6 +87,15 @@ class CommonConfig:
     update of the run (1 = constant)."""
     reward_scale: float = traced(0.1, positive_float)
     """Rewards are multiplied by this before they enter the value targets."""
+    adaptive_reward: bool = static(False)
+    """MOSEAC's adaptive reward (``seac_jax.adaptive_reward``): raise the gain on the task
+    reward while the trend of recent episode returns is negative; the energy weight follows."""
+    reward_gain_step: float = traced(0.01, positive_float)
+    """With adaptive_reward, how much a falling trend raises the task reward's gain per iteration."""
+    reward_gain_max: float = traced(3.0, in_range(1.0, 1e3))
+    """With adaptive_reward, the cap on the task reward's gain (it starts at 1)."""
+    reward_trend_window: int = static(20, lambda v: positive_int(v) or (None if v >= 2 else "must be an integer >= 2"))
+    """With adaptive_reward, the iterations (those that ended episodes) whose mean return the trend is fitted to."""
     time_aware_discount: bool = static(False)
     """Discount each transition by gamma ** (elapsed / reference_duration) (semi-MDP view)."""
     reference_duration: float = traced(FIXED_RATE_DURATION, positive_float)

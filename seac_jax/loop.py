@@ -259,6 +259,9 @@ def _train(config, run_dir, progress, log, checkpoint_every, keep, resume, repor
                 "env_steps_per_s": n * plan.steps_per_iteration / chunk_s,
                 "updates_per_s": (_first(state.updates) - updates_before) / chunk_s,
                 **_per_seed(metrics._asdict(), vmapped),
+                # The adaptive reward's gain on the task reward, where the run has one.
+                **_per_seed({"reward_gain": state.reward_trend.gain} if getattr(state, "reward_trend", None) is not None
+                            else {}, vmapped),
                 "eval": _evaluation(programs.evaluate(state, programs.layout.replicate(keys), hp), vmapped),
             }
             history.append(line)

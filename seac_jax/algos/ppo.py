@@ -16,6 +16,8 @@ import optax
 from brax.envs.base import State
 from flax import struct
 
+from seac_jax import adaptive_reward
+from seac_jax.adaptive_reward import RewardTrend
 from seac_jax.algos.trainer import Trainer, env_and_policy, make_trainer
 from seac_jax.algos.updates import commit_if_finite, gradient_step, schedule_scale, transition_discount
 from seac_jax.configs import PPOConfig
@@ -107,6 +109,8 @@ class PPOState:
     """Minibatch gradient steps applied so far (int32)."""
     bad_update: jax.Array
     """Update count at which a non-finite loss was first seen (-1 if none)."""
+    reward_trend: RewardTrend | None = None
+    """The adaptive reward's gain and trend window (None without ``adaptive_reward``)."""
 
 
 class PPOMetrics(NamedTuple):
@@ -150,6 +154,7 @@ def make_ppo(config: PPOConfig) -> Trainer:
             env_steps=jnp.zeros((), jnp.int32),
             updates=jnp.zeros((), jnp.int32),
             bad_update=jnp.full((), -1, jnp.int32),
+            reward_trend=adaptive_reward.trend_init(num_envs, config.reward_trend_window) if config.adaptive_reward else None,
         )
 
     def warmup(state: PPOState, hp: PPOHyperparams) -> PPOState:
@@ -164,14 +169,16 @@ def make_ppo(config: PPOConfig) -> Trainer:
     def rollout(state: PPOState, hp: PPOHyperparams) -> tuple[PPOState, RolloutStep]:
         """unroll_length vectorised env steps with the current policy and frozen statistics."""
 
+        params = adaptive_reward.weights(hp.env, state.reward_trend)
+
         def one_step(carry, _):
-            env_state, key = carry
+            env_state, key, trend = carry
             key, k_act = jax.random.split(key)
             obs_n = norm(state.obs_stats, env_state.obs)
             mean, log_std = actor.apply(state.actor_params, obs_n)
             pre = mean + jnp.exp(log_std) * jax.random.normal(k_act, mean.shape)
             log_prob = pre_tanh_log_prob(mean, log_std, pre)
-            nxt, tr = env_step_batch(env, hp.env, env_state, jnp.tanh(pre))
+            nxt, tr = env_step_batch(env, params, env_state, jnp.tanh(pre))
             step = _Acted(
                 obs=env_state.obs,
                 pre_tanh=pre,
@@ -182,9 +189,10 @@ def make_ppo(config: PPOConfig) -> Trainer:
                 done=jnp.maximum(tr.terminated, tr.truncated),
                 discount=transition_discount(hp.gamma, tr.elapsed, hp.reference_duration, config.time_aware_discount),
             )
-            return (nxt, key), step
+            return (nxt, key, adaptive_reward.record(trend, tr)), step
 
-        (env_state, key), acted = jax.lax.scan(one_step, (state.env_state, state.key), None, unroll)
+        carry = (state.env_state, state.key, state.reward_trend)
+        (env_state, key, trend), acted = jax.lax.scan(one_step, carry, None, unroll)
         # Values of all observations in two large batches, after the scan: much cheaper on
         # CPU than two small forward passes per step.
         steps = RolloutStep(
@@ -198,7 +206,8 @@ def make_ppo(config: PPOConfig) -> Trainer:
             done=acted.done,
             discount=acted.discount,
         )
-        return state.replace(env_state=env_state, key=key, env_steps=state.env_steps + rollout_size), steps
+        return state.replace(env_state=env_state, key=key, env_steps=state.env_steps + rollout_size,
+                             reward_trend=trend), steps
 
     def loss_fn(params, stats, batch, hp):
         obs_n = norm(stats, batch["obs"])
@@ -259,6 +268,7 @@ def make_ppo(config: PPOConfig) -> Trainer:
             key=key,
             updates=updates,
             bad_update=bad,
+            reward_trend=adaptive_reward.decide(state.reward_trend, hp.reward_gain_step, hp.reward_gain_max),
         )
         return new, jax.tree.map(jnp.mean, metrics)
 

@@ -19,6 +19,8 @@ import optax
 from brax.envs.base import State
 from flax import struct
 
+from seac_jax import adaptive_reward
+from seac_jax.adaptive_reward import RewardTrend
 from seac_jax.algos.trainer import Trainer, env_and_policy, make_trainer
 from seac_jax.algos.updates import commit_if_finite, gradient_step, schedule_scale, transition_discount
 from seac_jax.configs import SACConfig
@@ -87,6 +89,8 @@ class SACState:
     bad_update: jax.Array
     """Update count at which a non-finite loss was first seen (-1 if none); from then on
     updates are skipped, so the state stays the last good one."""
+    reward_trend: RewardTrend | None = None
+    """The adaptive reward's gain and trend window (None without ``adaptive_reward``)."""
 
 
 class UpdateMetrics(NamedTuple):
@@ -136,6 +140,7 @@ def make_sac(config: SACConfig) -> Trainer:
             env_steps=jnp.zeros((), jnp.int32),
             updates=jnp.zeros((), jnp.int32),
             bad_update=jnp.full((), -1, jnp.int32),
+            reward_trend=adaptive_reward.trend_init(num_envs, config.reward_trend_window) if config.adaptive_reward else None,
         )
 
     def policy(state: SACState, obs: jax.Array) -> jax.Array:
@@ -152,12 +157,14 @@ def make_sac(config: SACConfig) -> Trainer:
         else:
             mean, log_std = actor.apply(state.actor_params, obs)
             actions, _ = jax.vmap(sample_action)(mean, log_std, jax.random.split(k_act, num_envs))
-        env_state, transition = env_step_batch(env, hp.env, state.env_state, actions)
+        params = adaptive_reward.weights(hp.env, state.reward_trend)
+        env_state, transition = env_step_batch(env, params, state.env_state, actions)
         return state.replace(
             replay=replay_add(state.replay, transition),
             env_state=env_state,
             key=key,
             env_steps=state.env_steps + num_envs,
+            reward_trend=adaptive_reward.record(state.reward_trend, transition),
         )
 
     def warmup(state: SACState, hp: Hyperparams) -> SACState:
@@ -226,6 +233,7 @@ def make_sac(config: SACConfig) -> Trainer:
         """Collect one vectorised step, then ``updates_per_step`` gradient updates."""
         state = collect(state, hp, False)
         state, metrics = jax.lax.scan(lambda s, _: update(s, hp), state, None, config.updates_per_step)
-        return state, jax.tree.map(jnp.mean, metrics)
+        trend = adaptive_reward.decide(state.reward_trend, hp.reward_gain_step, hp.reward_gain_max)
+        return state.replace(reward_trend=trend), jax.tree.map(jnp.mean, metrics)
 
     return make_trainer(env, init, warmup, iteration, policy, config.eval_episodes, update)
