@@ -68,7 +68,18 @@ class _DropOrbaxErrors(logging.Filter):
         return not ("orbax" in record.pathname and record.levelno >= logging.ERROR)
 
 
+class _DropOrbaxTaskErrors(logging.Filter):
+    """The same failure again, when the garbage collector meets orbax's write tasks and
+    futures whose exception nobody retrieved (asyncio logs each, tasks with a traceback)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        message = record.getMessage()
+        unretrieved = message.startswith(("Task exception was never retrieved", "Future exception was never retrieved"))
+        return not (unretrieved and "orbax" in message)
+
+
 logging.getLogger("absl").addFilter(_DropOrbaxErrors())
+logging.getLogger("asyncio").addFilter(_DropOrbaxTaskErrors())
 _previous_unraisable_hook = sys.unraisablehook
 
 

@@ -367,7 +367,9 @@ def _write_after_failed_saves(config: Config, members: Members | None, run_dir: 
         print(f"error: {write_error}", file=sys.stderr)
     ex = evaluated(config, members, err.state, err.history, FINAL_EVAL_EPISODES, devices)
     written, failed = write_results(run_dir, ex, policies=False)
-    _print_results(ex, run_dir, written, failed, tensorboard=False)
+    _print_results(ex, run_dir, [], failed, tensorboard=False)
+    if written:
+        print(f"wrote {run_dir}/{', '.join(written)}", file=sys.stderr)
 
 
 def _print_results(ex: Experiment, run_dir: str, written: list[str], failed: list[str], tensorboard: bool) -> None:

@@ -110,8 +110,9 @@ def test_runs_started_at_once_on_one_run_dir_one_claims_it_and_the_others_name_i
     winners = [pid for pid, line in said.items() if line == "claimed"]
     assert len(winners) == 1, said
     for pid, line in said.items():
-        if pid != winners[0]:
-            assert f"in use by another run (pid {winners[0]} on " in line, said
+        if pid != winners[0]:  # the winner named, or seen before it had written its name
+            assert (f"in use by another run (pid {winners[0]} on " in line
+                    or "in use by another run (a process that is starting)" in line), said
     assert not os.path.exists(os.path.join(run_dir, CLAIM_FILE))
 
 
