@@ -24,7 +24,7 @@ from seac_jax.resume import load_checkpoint
 from tests.data_parallel_check import difference
 from tests.test_data_parallel import TOLERANCE
 
-pytestmark = pytest.mark.slow  # ~3 min: two two-process starts and a reference run
+pytestmark = [pytest.mark.slow, pytest.mark.serial]  # ~3 min: two two-process starts and a reference run; heartbeats time out
 
 HEARTBEAT_S = 8
 # A bound on how long a survivor may take to end: the heartbeat timeout, one beat, slack.
