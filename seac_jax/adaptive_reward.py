@@ -58,6 +58,11 @@ def trend_init(num_envs: int, window: int) -> RewardTrend:
                        jnp.zeros((num_envs,), f32), jnp.zeros((), f32), jnp.zeros((), f32))
 
 
+def initial_trend(adaptive: bool, num_envs: int, window: int) -> RewardTrend | None:
+    """A trainer's starting trend: ``trend_init`` with the adaptive reward on, else None."""
+    return trend_init(num_envs, window) if adaptive else None
+
+
 def energy_factor(gain: jax.Array) -> jax.Array:
     """The energy weight's factor at gain g: 2 (1 - sigmoid(g - 1)), 1 at g = 1."""
     return 2.0 * (1.0 - jax.nn.sigmoid(gain - 1.0))

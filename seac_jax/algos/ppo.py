@@ -154,7 +154,7 @@ def make_ppo(config: PPOConfig) -> Trainer:
             env_steps=jnp.zeros((), jnp.int32),
             updates=jnp.zeros((), jnp.int32),
             bad_update=jnp.full((), -1, jnp.int32),
-            reward_trend=adaptive_reward.trend_init(num_envs, config.reward_trend_window) if config.adaptive_reward else None,
+            reward_trend=adaptive_reward.initial_trend(config.adaptive_reward, num_envs, config.reward_trend_window),
         )
 
     def warmup(state: PPOState, hp: PPOHyperparams) -> PPOState:
