@@ -352,7 +352,9 @@ def _train_and_write(config: Config, run: RunOptions, members: Members | None, r
     if not is_primary():
         return 0  # process 0 writes the results
     written, failed = write_results(run_dir, ex)
-    _print_results(ex, run_dir, written, failed, run.tensorboard)
+    _print_evaluation(ex, failed)
+    print(f"wrote {run_dir}/config.json, metrics.jsonl, {', '.join(written)}, {CHECKPOINT_DIR}/"
+          + (f", {TENSORBOARD_DIR}/" if run.tensorboard else ""))
     return EXIT_NOT_SAVED if failed else 0
 
 
@@ -367,13 +369,13 @@ def _write_after_failed_saves(config: Config, members: Members | None, run_dir: 
         print(f"error: {write_error}", file=sys.stderr)
     ex = evaluated(config, members, err.state, err.history, FINAL_EVAL_EPISODES, devices)
     written, failed = write_results(run_dir, ex, policies=False)
-    _print_results(ex, run_dir, [], failed, tensorboard=False)
+    _print_evaluation(ex, failed)
     if written:
         print(f"wrote {run_dir}/{', '.join(written)}", file=sys.stderr)
 
 
-def _print_results(ex: Experiment, run_dir: str, written: list[str], failed: list[str], tensorboard: bool) -> None:
-    """The final evaluation (a line, or a table of members) and what was written."""
+def _print_evaluation(ex: Experiment, failed: list[str]) -> None:
+    """The files that could not be written, then the final evaluation (a line, or a table of members)."""
     for line in failed:
         print(f"error: {line}", file=sys.stderr)
     if ex.members is None:
@@ -386,9 +388,7 @@ def _print_results(ex: Experiment, run_dir: str, written: list[str], failed: lis
         columns = ["seed", *ex.members.fields, "success_rate", "crash_rate", "mean_return", "median_control_steps",
                    "mean_control_steps", "mean_task_time", "time_to_95"]
         print(f"final evaluation ({FINAL_EVAL_EPISODES} fresh tasks per member):\n{format_table(ex.table, columns)}")
-    if written:
-        print(f"wrote {run_dir}/config.json, metrics.jsonl, {', '.join(written)}, {CHECKPOINT_DIR}/"
-              + (f", {TENSORBOARD_DIR}/" if tensorboard else ""))
+
 
 if __name__ == "__main__":
     sys.exit(main())
