@@ -16,6 +16,7 @@ import numpy as np
 
 # The library pieces the report uses.
 from benchmarks import peers, train_throughput
+from benchmarks.partial_run import PartialRun
 from benchmarks.results_io import machine_info
 from benchmarks.seeds import evaluate_seeds, train_seeds
 from seac_jax.env_params import EnvParams
@@ -144,24 +145,8 @@ def run_throughput(tiny: bool) -> dict:
     return results
 
 
-def _load_partial(path: str, settings: dict) -> dict | None:
-    """The stages a killed report run finished, if its settings match this run's."""
-    if not os.path.exists(path):
-        return None
-    with open(path) as f:
-        data = json.load(f)
-    same = ("seeds", "budget_minutes", "peer_budget_minutes", "tiny", "tasks100_seed", "tasks1000_seed")
-    changed = [f"{k}: {data['settings'].get(k)!r} -> {settings[k]!r}" for k in same
-               if data["settings"].get(k) != settings[k]]
-    if changed:
-        raise SystemExit(f"error: cannot resume {path}: settings changed ({'; '.join(changed)}); "
-                         "use the same flags or another --out")
-    return data
-
-
 def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
     """Run everything and return the report's JSON (with ``args.resume``, skip finished stages)."""
-    started = time.perf_counter()
     seeds = list(range(args.seeds))
     budget_s = args.budget_minutes * 60
     few, many = _task_counts(args.tiny)
@@ -169,48 +154,36 @@ def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
                 "tiny": args.tiny, "tasks100_seed": TASKS_100_SEED, "tasks1000_seed": TASKS_1000_SEED,
                 "tasks_few": few, "tasks_many": many,
                 "joules_per_flop": JOULES_PER_FLOP, "argv": sys.argv[1:]}
-    partial = os.path.join(args.out, "partial.json")
-    earlier = _load_partial(partial, settings) if getattr(args, "resume", False) else None
+    same = ("seeds", "budget_minutes", "peer_budget_minutes", "tiny", "tasks100_seed", "tasks1000_seed")
+    run = PartialRun(args.out, settings, same, getattr(args, "resume", False), say)
     data: dict = {
         "settings": settings,
         "machine": machine_info(),
         "paper": PAPER,
-        "algorithms": {},
+        "algorithms": run.restored("algorithms", {}),
     }
-    elapsed_before = 0.0
-    if earlier is not None:
-        data["algorithms"] = earlier["algorithms"]
-        if "peers" in earlier:
-            data["peers"] = earlier["peers"]
-        elapsed_before = earlier.get("elapsed_s", 0.0)
-        data["settings"]["resumed_after"] = earlier["done"]
-        say(f"resuming {partial}: done up to {earlier['done']} ({elapsed_before:.0f} s spent before)")
-
-    def keep(stage: str) -> None:
-        # What is done so far survives a crash or kill of a later stage (--resume goes on).
-        elapsed = elapsed_before + time.perf_counter() - started
-        tmp = partial + ".tmp"
-        with open(tmp, "w") as f:
-            json.dump({**data, "done": stage, "elapsed_s": elapsed}, f)
-        os.replace(tmp, partial)  # atomic: a kill during the write keeps the previous file
+    if run.restored("peers") is not None:
+        data["peers"] = run.restored("peers")
+    if run.earlier is not None:
+        data["settings"]["resumed_after"] = run.earlier["done"]
 
     for algo in ALGOS:
         if algo in data["algorithms"]:
             continue
         say(f"== training {LABELS[algo]} ({len(seeds)} seed(s) vmapped)")
         data["algorithms"][algo] = run_algorithm(algo, seeds, budget_s, args.out, args.tiny, say)
-        keep(algo)
+        run.keep(data, algo)
     if "peers" not in data:
         say("== Brax's trainers on the same env")
         data["peers"] = peers.brax_trainers(
             args.peer_budget_minutes * 60, progress=say,
             num_timesteps=4096 if args.tiny else None, tiny=args.tiny,
         )
-        keep("peers")
+        run.keep(data, "peers")
     say("== single-env Python loop")
     data["python_loop"] = peers.python_loop(seconds=0.5 if args.tiny else 10.0, small=args.tiny)
     say("== throughput benchmarks")
     data["throughput"] = run_throughput(args.tiny)
-    data["total_wall_s"] = elapsed_before + time.perf_counter() - started
-    os.remove(partial)
+    data["total_wall_s"] = run.elapsed()
+    run.finish()
     return data
