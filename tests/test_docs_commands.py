@@ -28,7 +28,7 @@ are executed by their own tests): each is parsed and its imports are executed, s
 module or function fails here.
 
 Modules whose commands another test already runs are in ``SKIPPED_MODULES`` (the report:
-``tests/test_report.py``). The generated doc tables are checked by ``tests/test_doc_tables.py``.
+``tests/test_report.py``; the claims: ``tests/test_claims.py``). The generated doc tables are checked by ``tests/test_doc_tables.py``.
 
 The command tests are ``slow`` and ``docs_commands`` (tiny training runs and the benchmarks:
 ~25 min together on the 2-core CPU, so ``.ci/run`` leaves them out); the rest take seconds
@@ -73,6 +73,8 @@ SKIPPED: dict[str, str] = {
 SKIPPED_MODULES: dict[str, str] = {
     "benchmarks.report": "tests/test_report.py runs the report end to end on its --tiny budget (~11 min each), "
                          "--from-json and --resume included",
+    "benchmarks.claims": "tests/test_claims.py runs the claims end to end on its --tiny budget, --from-json and "
+                         "--resume included",
 }
 
 # Tiny budgets, the values of tests/tiny.py's tiny_config (and tests/test_train_cli.py's TINY), so

@@ -1,0 +1,149 @@
+"""The paper's claims tested with several seeds, and where they break.
+
+    python -m benchmarks.claims --out reports/NAME [--seeds 5] [--budget-minutes 15]
+    python -m benchmarks.claims --from-json reports/NAME/claims.json
+
+Trains SEAC, SAC (5 Hz), PPO (5 Hz) and SEAC with MOSEAC's adaptive reward on the default
+physics, ``--seeds`` seeds each vmapped in one program; a sweep of SEAC's reward weights
+(the trade-off between control steps and task time); then SEAC, SEAC+MOSEAC and SAC under
+each breaking condition (friction 0.6, the goal counted on the path, the paper's preset,
+randomised physics, a mass change), ``--condition-seeds`` seeds each. Every seed is
+evaluated on 1000 fresh tasks; each claim gets a mean, a 95% interval over seeds and a
+verdict (``benchmarks.claims.verdicts``). Writes ``claims.md``, ``claims.json`` and the
+trade-off figure; a killed run goes on with ``--resume``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+from benchmarks.claims import markdown
+from benchmarks.claims.runs import CONDITIONS, EVAL_TASKS, VARIANTS, run_name, train_and_measure
+from benchmarks.claims.verdicts import judge
+from benchmarks.partial_run import PartialRun
+from benchmarks.results_io import machine_info
+
+__all__ = ["main"]
+
+MAIN_VARIANTS = ("seac", "sac", "ppo", "seac+moseac")
+CONDITION_VARIANTS = ("seac", "seac+moseac", "sac")
+DEFAULT_SWEEP = ("alpha_time=2,4,8",)
+TINY_TASKS = 32
+"""Tasks a --tiny run evaluates each seed on (its evaluation program plays 16 at a time)."""
+
+
+def _parse(argv) -> argparse.Namespace:
+    from seac_jax.members import parse_sweep
+
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.claims", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", default=None, help="output directory (default reports/<date>-claims)")
+    parser.add_argument("--seeds", type=int, default=5, help="seeds per algorithm on the default physics (default 5)")
+    parser.add_argument("--condition-seeds", type=int, default=3, help="seeds per run of a breaking condition (default 3)")
+    parser.add_argument("--sweep-seeds", type=int, default=3, help="seeds per setting of the reward-weight sweep (default 3)")
+    parser.add_argument("--sweep", action="append", default=None, metavar="FIELD=V1,V2",
+                        help=f"SEAC's reward-weight sweep (repeatable; default {' '.join(DEFAULT_SWEEP)})")
+    parser.add_argument("--conditions", nargs="*", default=[c for c in CONDITIONS if c != "default"],
+                        help=f"breaking conditions to run (default all: {', '.join(c for c in CONDITIONS if c != 'default')})")
+    parser.add_argument("--budget-minutes", type=float, default=15.0,
+                        help="wall-clock cap per run (all its seeds); a run that reaches it stops at its next "
+                        "evaluation (default 15: the default presets with 5 seeds finish inside it)")
+    parser.add_argument("--tiny", action="store_true", help="a few thousand steps per run, two seeds (smoke test)")
+    parser.add_argument("--from-json", default=None, help="redraw claims.md from its claims.json, no training")
+    parser.add_argument("--resume", action="store_true",
+                        help="go on from the runs a killed run left in --out/partial.json (same flags)")
+    args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
+    for name in ("seeds", "condition_seeds", "sweep_seeds"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')}={getattr(args, name)} must be >= 1")
+    if not args.budget_minutes > 0:
+        parser.error(f"--budget-minutes={args.budget_minutes} must be > 0")
+    unknown = [c for c in args.conditions if c not in CONDITIONS or c == "default"]
+    if unknown:
+        parser.error(f"--conditions {unknown} unknown; allowed: {[c for c in CONDITIONS if c != 'default']}")
+    try:
+        args.sweep = parse_sweep(args.sweep or list(DEFAULT_SWEEP))
+    except ValueError as err:
+        parser.error(str(err))
+    return args
+
+
+def collect(args: argparse.Namespace, say) -> dict:
+    """Train every run (skipping those a resumed run finished) and judge the claims."""
+    from benchmarks.report.collect import tiny_overrides
+
+    def overrides(variant: str) -> dict:
+        return tiny_overrides(VARIANTS[variant][0]) if args.tiny else {}
+
+    settings = {"seeds": args.seeds, "condition_seeds": args.condition_seeds, "sweep_seeds": args.sweep_seeds,
+                "sweep": {k: list(v) for k, v in args.sweep.items()}, "conditions": list(args.conditions),
+                "budget_minutes": args.budget_minutes, "tiny": args.tiny, "argv": args.argv}
+    same = ("seeds", "condition_seeds", "sweep_seeds", "sweep", "budget_minutes", "tiny")
+    partial = PartialRun(args.out, settings, same, args.resume, say)
+    data = {"settings": settings, "machine": machine_info(), "runs": partial.restored("runs", {})}
+    plan = [("default", v, args.seeds, None) for v in MAIN_VARIANTS]
+    plan.append(("default", "seac", args.sweep_seeds, args.sweep))
+    plan += [(c, v, args.condition_seeds, None) for c in args.conditions for v in CONDITION_VARIANTS]
+    budget_s = args.budget_minutes * 60
+    for condition, variant, seeds, sweep in plan:
+        name = run_name(condition, variant) + (" sweep" if sweep else "")
+        if name in data["runs"]:
+            continue
+        say(f"== {name} ({seeds} seed(s){' x ' + str(sweep) if sweep else ''}, vmapped)")
+        data["runs"][name] = train_and_measure(condition, variant, range(seeds), budget_s, args.out, say,
+                                               sweep=sweep, episodes=TINY_TASKS if args.tiny else EVAL_TASKS,
+                                               **overrides(variant))
+        partial.keep(data, name)
+    data["claims"] = judge_all(data["runs"], args.conditions)
+    data["total_wall_s"] = partial.elapsed()
+    partial.finish()
+    return data
+
+
+def _setting_rows(result: dict) -> dict[str, list[dict]]:
+    """A sweep run's rows grouped by setting, keyed like ``alpha_time=2``."""
+    groups: dict[str, list[dict]] = {}
+    for row in result["rows"]:
+        key = ", ".join(f"{k}={row[k]:g}" for k in result["sweep"])
+        groups.setdefault(key, []).append(row)
+    return groups
+
+
+def judge_all(runs: dict, conditions) -> dict:
+    """The claims on the default physics (with every change of SEAC as a candidate), and per condition."""
+    rows = {name: r["rows"] for name, r in runs.items()}
+    candidates = {"SEAC": rows["default/seac"], "SEAC+MOSEAC": rows["default/seac+moseac"]}
+    candidates |= {f"SEAC {k}": v for k, v in _setting_rows(runs["default/seac sweep"]).items()}
+    out = {"default": judge(candidates, rows["default/sac"], {"SAC": rows["default/sac"], "PPO": rows["default/ppo"]})}
+    for c in conditions:
+        sac = rows[run_name(c, "sac")]
+        out[c] = judge({"SEAC": rows[run_name(c, "seac")], "SEAC+MOSEAC": rows[run_name(c, "seac+moseac")]},
+                       sac, {"SAC": sac})
+    return out
+
+
+def main(argv=None) -> int:
+    """CLI entry point: ``python -m benchmarks.claims`` (train and judge, or redraw with --from-json)."""
+    args = _parse(argv)
+    if args.from_json:
+        with open(args.from_json) as f:
+            data = json.load(f)
+        out = args.out or os.path.dirname(os.path.abspath(args.from_json))
+        markdown.render(data, out)
+        print(f"redrew {out}/claims.md from {args.from_json}")
+        return 0
+    args.out = args.out or os.path.join("reports", time.strftime("%Y-%m-%d") + "-claims")
+    os.makedirs(args.out, exist_ok=True)
+    start = time.perf_counter()
+
+    def say(text: str) -> None:
+        print(f"[{time.perf_counter() - start:7.0f} s] {text}", flush=True)
+
+    data = collect(args, say)
+    markdown.render(data, args.out)
+    say(f"wrote {args.out}/claims.md, claims.json and the trade-off figure")
+    return 0

@@ -1,0 +1,146 @@
+"""benchmarks.claims: intervals against scipy's own, verdicts on hand-made seeds, the duration
+statistics on hand-made episodes, and (slow) the whole command at a smoke-test size."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from scipy import stats
+
+from benchmarks.claims.intervals import difference_interval, mean_interval
+from benchmarks.claims.runs import config_for, duration_stats
+from benchmarks.claims.verdicts import CHANGED, FAILS, HOLDS, UNSETTLED, judge
+
+samples = st.lists(st.floats(-100, 100, allow_nan=False, width=32), min_size=2, max_size=8)
+
+
+@given(samples)
+@settings(max_examples=40, deadline=None)
+def test_mean_interval_is_scipys_t_interval(xs):
+    iv = mean_interval(xs)
+    x = np.asarray(xs, np.float64)
+    if x.std(ddof=1) == 0:
+        assert iv.low == pytest.approx(iv.mean) and iv.high == pytest.approx(iv.mean)
+        return
+    low, high = stats.t.interval(0.95, len(x) - 1, loc=x.mean(), scale=stats.sem(x))
+    assert iv.mean == pytest.approx(x.mean()) and iv.low == pytest.approx(low) and iv.high == pytest.approx(high)
+
+
+@given(samples, samples)
+@settings(max_examples=40, deadline=None)
+def test_difference_interval_is_welchs(xs, ys):
+    x, y = np.asarray(xs, np.float64), np.asarray(ys, np.float64)
+    assume(x.std(ddof=1) > 1e-3 and y.std(ddof=1) > 1e-3)  # scipy warns of cancellation below
+    iv = difference_interval(xs, ys)
+    ci = stats.ttest_ind(x, y, equal_var=False).confidence_interval(0.95)
+    assert iv.low == pytest.approx(ci.low, rel=1e-6, abs=1e-6) and iv.high == pytest.approx(ci.high, rel=1e-6, abs=1e-6)
+
+
+def test_intervals_of_one_seed_are_unsettled_and_five_seeds_use_t_4():
+    assert math.isnan(mean_interval([3.0]).low) and math.isnan(difference_interval([1.0], [2.0, 3.0]).high)
+    iv = mean_interval([1.0, 2.0, 3.0, 4.0, 5.0])  # sd sqrt(2.5), t(0.975, 4) = 2.7764
+    assert iv.high - iv.mean == pytest.approx(2.7764451 * math.sqrt(2.5) / math.sqrt(5), rel=1e-6)
+    with pytest.raises(ValueError, match="at least one value"):
+        mean_interval([])
+
+
+def _rows(steps, time, ret, first_minus_last=0.3, corr=0.5):
+    """Hand-made per-seed rows (as the experiment table gives them), one per value."""
+    return [dict(seed=i, mean_control_steps=s, mean_task_time=t, mean_return=r, success_rate=1.0,
+                 durations=dict(first_minus_last=first_minus_last + 0.01 * i, distance_correlation=corr + 0.01 * i,
+                                by_step=[0.7, 0.3, None, None]))
+            for i, (s, t, r) in enumerate(zip(steps, time, ret, strict=True))]
+
+
+def test_verdicts_follow_the_intervals():
+    sac = _rows([4.5, 4.6, 4.4], [0.90, 0.91, 0.90], [92.0, 92.2, 91.9])
+    ppo = _rows([4.6, 4.5, 4.7], [0.92, 0.91, 0.93], [88.0, 89.0, 88.5])
+    seac = _rows([2.1, 2.2, 2.15], [1.00, 1.01, 0.99], [96.0, 96.5, 96.2])
+    faster = _rows([3.0, 3.1, 3.05], [0.90, 0.905, 0.9], [95.0, 95.2, 95.1])
+    flat = _rows([2.1, 2.2, 2.15], [1.0, 1.0, 1.0], [96.0, 96.5, 96.2], first_minus_last=-0.2, corr=-0.3)
+    out = judge({"SEAC": seac, "SEAC alpha_time=4": faster}, sac, {"SAC": sac, "PPO": ppo})
+    assert out["fewer_steps"]["verdict"] == HOLDS
+    cut = out["fewer_steps"]["measured"]["SEAC"]["cut"]
+    assert cut["mean"] == pytest.approx(1 - 2.15 / 4.5) and cut["low"] < cut["mean"] < cut["high"]
+    # SEAC is 0.1 s slower: the claim fails for it, and holds for the setting that is not.
+    assert out["task_time"]["verdict"] == CHANGED and out["task_time"]["passed_by"] == ["SEAC alpha_time=4"]
+    assert out["return"]["verdict"] == HOLDS and out["durations"]["verdict"] == HOLDS
+    bad = judge({"SEAC": flat}, sac, {"SAC": sac, "PPO": ppo})
+    assert bad["task_time"]["verdict"] == FAILS and bad["durations"]["verdict"] == FAILS
+    # A return within the margin below SAC's still counts as "at least".
+    close = judge({"SEAC": _rows([2.1, 2.2, 2.15], [0.9] * 3, [92.0, 92.1, 91.9])}, sac, {"SAC": sac})
+    assert close["return"]["verdict"] == HOLDS
+    lower = judge({"SEAC": _rows([2.1, 2.2, 2.15], [0.9] * 3, [90.0, 90.1, 89.9])}, sac, {"SAC": sac})
+    assert lower["return"]["verdict"] == FAILS
+    one = judge({"SEAC": seac[:1]}, sac[:1], {"SAC": sac[:1]})
+    assert {j["verdict"] for j in one.values()} == {UNSETTLED}
+
+
+def test_duration_stats_read_long_then_short_off_episodes():
+    goal = [0.5, 0.0]
+    # Steps of 0.8, 0.3, 0.1 s starting 1.0, 0.4, 0.1 m from the goal; and a one-step episode.
+    long_short = dict(start=[-0.5, 0.0], goal=goal, positions=[[0.1, 0.0], [0.4, 0.0], [0.5, 0.0]],
+                      durations=[0.8, 0.3, 0.1])
+    single = dict(start=[0.0, 0.0], goal=goal, positions=[[0.5, 0.0]], durations=[0.6])
+    out = duration_stats([long_short, single])
+    assert out["first_minus_last"] == pytest.approx(0.7) and out["multi_step_share"] == 0.5
+    assert out["by_step"] == [pytest.approx(0.7), 0.3, 0.1, None]
+    # Distances 1.0, 0.4, 0.1 and 0.5 against durations 0.8, 0.3, 0.1, 0.6: the same order.
+    assert out["distance_correlation"] == pytest.approx(1.0)
+    reverse = dict(long_short, durations=[0.1, 0.3, 0.8])
+    assert duration_stats([reverse])["distance_correlation"] == pytest.approx(-1.0)
+    assert duration_stats([reverse])["first_minus_last"] == pytest.approx(-0.7)
+
+
+def test_conditions_change_what_they_name_and_nothing_else():
+    base = config_for("default", "seac")
+    assert config_for("friction-0.6", "seac").env.friction_coefficient == 0.6
+    assert config_for("goal-on-path", "sac").env.goal_on_path is True
+    assert config_for("paper-preset", "seac").actor_widths == (256, 256)
+    assert config_for("mass-change", "seac").env.mass_change_range == (10.0, 40.0)
+    moseac = config_for("randomised-physics", "seac+moseac")
+    assert moseac.adaptive_reward and moseac.env.mass_range == (10.0, 30.0)
+    assert config_for("default", "seac+moseac").env == base.env and not base.adaptive_reward
+
+
+@pytest.mark.slow
+def test_claims_command_judges_every_claim_and_redraws_from_json(tmp_path, monkeypatch):
+    from benchmarks import claims
+    from benchmarks.claims import runs as claim_runs
+
+    out = tmp_path / "claims"
+    args = ["--tiny", "--seeds", "2", "--sweep-seeds", "2", "--condition-seeds", "2", "--sweep", "alpha_time=3",
+            "--conditions", "friction-0.6", "--out", str(out)]
+    assert claims.main(args) == 0
+    data = json.loads((out / "claims.json").read_text())
+    assert sorted(data["runs"]) == sorted(["default/seac", "default/sac", "default/ppo", "default/seac+moseac",
+                                           "default/seac sweep", "friction-0.6/seac", "friction-0.6/seac+moseac",
+                                           "friction-0.6/sac"])
+    allowed = {HOLDS, CHANGED, FAILS}
+    for condition in ("default", "friction-0.6"):
+        assert {j["verdict"] for j in data["claims"][condition].values()} <= allowed, condition
+    assert set(data["claims"]["default"]["task_time"]["measured"]) == {"SEAC", "SEAC+MOSEAC", "SEAC alpha_time=3"}
+    for name, run in data["runs"].items():
+        assert len(run["rows"]) == 2 and all(math.isfinite(r["mean_return"]) for r in run["rows"]), name
+        assert all("durations" in r for r in run["rows"]) == name.split("/")[1].startswith("seac"), name
+    assert data["runs"]["friction-0.6/sac"]["config"]["env"]["friction_coefficient"] == 0.6
+    md = (out / "claims.md").read_text()
+    assert "## Where the claims break" in md and "friction-0.6" in md and (out / "tradeoff.png").stat().st_size > 10_000
+    assert not (out / "partial.json").exists()
+    redrawn = tmp_path / "redrawn"
+    assert claims.main(["--from-json", str(out / "claims.json"), "--out", str(redrawn)]) == 0
+    assert (redrawn / "claims.md").read_text() == md
+
+    # A killed run goes on from its finished runs: nothing trains again, other flags are refused.
+    (out / "partial.json").write_text(json.dumps({**data, "done": "friction-0.6/sac", "elapsed_s": 10.0}))
+    monkeypatch.setattr(claim_runs, "train_and_measure", lambda *a, **k: pytest.fail("a finished run trained again"))
+    monkeypatch.setattr(claims, "train_and_measure", lambda *a, **k: pytest.fail("a finished run trained again"))
+    with pytest.raises(SystemExit, match="seeds: 2 -> 3"):
+        claims.main([*args, "--seeds", "3", "--resume"])
+    assert claims.main([*args, "--resume"]) == 0
+    assert json.loads((out / "claims.json").read_text())["claims"] == data["claims"]
