@@ -24,6 +24,15 @@ from benchmarks.report import collect, markdown
 __all__ = ["main"]
 
 
+def _add_claims(data: dict, path: str | None) -> None:
+    """Put a claims run's settings and verdicts into the report's data (kept in report.json)."""
+    if path is None:
+        return
+    with open(path) as f:
+        claims = json.load(f)
+    data["claims"] = {"source": os.path.relpath(path), "settings": claims["settings"], "claims": claims["claims"]}
+
+
 def main(argv=None) -> int:
     """CLI entry point: ``python -m benchmarks.report`` (train and report, or redraw with --from-json)."""
     parser = argparse.ArgumentParser(prog="python -m benchmarks.report", description=__doc__.split("\n\n")[0])
@@ -38,6 +47,8 @@ def main(argv=None) -> int:
                         help="a few thousand steps per algorithm, Brax's two trainers on one env each, the env "
                         "benchmark at 32 envs (smoke test)")
     parser.add_argument("--from-json", default=None, help="redraw a report from its report.json, no training")
+    parser.add_argument("--claims", default=None, metavar="CLAIMS_JSON",
+                        help="add the verdicts of a `python -m benchmarks.claims` run (its claims.json) as a section")
     parser.add_argument("--resume", action="store_true",
                         help="go on from the stages a killed run left in --out/partial.json (same flags)")
     args = parser.parse_args(argv)
@@ -49,6 +60,7 @@ def main(argv=None) -> int:
         with open(args.from_json) as f:
             data = json.load(f)
         out = args.out or os.path.dirname(os.path.abspath(args.from_json))
+        _add_claims(data, args.claims)
         markdown.render(data, out)
         print(f"redrew {out}/report.md from {args.from_json}")
         return 0
@@ -60,6 +72,7 @@ def main(argv=None) -> int:
         print(f"[{time.perf_counter() - start:7.0f} s] {text}", flush=True)
 
     data = collect.collect(args, say)
+    _add_claims(data, args.claims)
     markdown.render(data, args.out)
     say(f"wrote {args.out}/report.md, report.json and figures")
     return 0

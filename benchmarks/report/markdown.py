@@ -66,7 +66,7 @@ chunk of training, the next ones at the interval shown (ours evaluate every `eva
 steps of the preset, Brax a fixed number of times per run).
 
 {time_to_table(data)}
-
+{claims_section(data)}
 ## Peers on the same env and machine
 
 Env steps/s and gradient updates/s over each whole training run (evaluations and compilation
@@ -87,6 +87,26 @@ ratio of updates at the loop's update rate.
     with open(path, "w") as f:
         f.write(md)
     return path
+
+
+def claims_section(data: dict) -> str:
+    """The claims' verdicts (``--claims claims.json``, made by ``python -m benchmarks.claims``), or nothing."""
+    if "claims" not in data:
+        return ""
+    from benchmarks.claims.markdown import claims_table, verdict_matrix
+
+    c = data["claims"]
+    s = c["settings"]
+    return f"""
+## The paper's claims, tested with seeds (`python -m benchmarks.claims`)
+
+From `{c['source']}` ({s['seeds']} seeds per algorithm on the default physics, {s['condition_seeds']} per run of a
+breaking condition, 95% intervals over seeds; how they are judged: docs/claims.md).
+
+{claims_table(c['claims']['default'])}
+
+{verdict_matrix(c['claims'])}
+"""
 
 
 def render(data: dict, out_dir: str) -> dict[str, str]:
