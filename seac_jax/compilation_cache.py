@@ -7,6 +7,12 @@ programs from disk instead of compiling them again. The directory is
 ``SEAC_JAX_COMPILATION_CACHE`` names another directory, or turns the cache off with
 ``off`` (also ``0``, ``false``, ``no``, or empty). A size limit makes JAX guard every read
 and write with a file lock, so concurrent runs never see a half-written entry.
+
+JAX writes an entry's program, then its ``-atime`` file. A process killed between the two,
+or a write cut short by a full disk, leaves a program without one: perhaps truncated, and
+JAX's size accounting then fails on it at every later write, so no run could add to the
+cache again (each compilation printing "Error writing persistent compilation cache
+entry"). ``enable`` removes such entries first, under JAX's own lock.
 """
 
 from __future__ import annotations
@@ -20,6 +26,9 @@ OFF_VALUES = ("", "0", "off", "false", "no")
 MAX_SIZE_BYTES = 2 * 1024**3
 # Programs that compile faster than this are not worth a disk read (JAX's default is 1 s).
 MIN_COMPILE_SECONDS = 0.5
+# The names JAX's LRU cache gives an entry's two files, and its lock (jax/_src/lru_cache.py).
+PROGRAM_SUFFIX, ATIME_SUFFIX, LOCK_FILE = "-cache", "-atime", ".lockfile"
+LOCK_TIMEOUT_S = 10.0
 
 
 def default_directory() -> str:
@@ -61,7 +70,26 @@ def enable(directory: str | None = None) -> str | None:
         print(f"warning: compilation cache off: cannot create {directory!r} ({err.strerror}); "
               f"set {ENV_VAR} to a writable directory or 'off'", file=sys.stderr)
         return None
+    remove_unfinished_entries(directory)
     jax.config.update("jax_compilation_cache_dir", directory)
     jax.config.update("jax_compilation_cache_max_size", MAX_SIZE_BYTES)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_SECONDS)
     return directory
+
+
+def remove_unfinished_entries(directory: str) -> list[str]:
+    """Delete the programs in ``directory`` whose write never finished (no ``-atime`` file
+    beside them), holding the lock JAX takes for its own reads and writes; the names removed.
+    A lock held too long by another process leaves the directory as it is."""
+    import filelock
+
+    try:
+        with filelock.FileLock(os.path.join(directory, LOCK_FILE), timeout=LOCK_TIMEOUT_S):
+            names = set(os.listdir(directory))
+            unfinished = [n for n in names if n.endswith(PROGRAM_SUFFIX)
+                          and n.removesuffix(PROGRAM_SUFFIX) + ATIME_SUFFIX not in names]
+            for name in unfinished:
+                os.remove(os.path.join(directory, name))
+    except (filelock.Timeout, OSError):
+        return []
+    return sorted(unfinished)
