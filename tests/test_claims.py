@@ -108,25 +108,62 @@ def test_conditions_change_what_they_name_and_nothing_else():
     assert config_for("default", "seac+moseac").env == base.env and not base.adaptive_reward
 
 
+def _run(condition, variant, rows, sweep=None):
+    """A run's entry in claims.json, as train_and_measure writes it."""
+    return {"condition": condition, "variant": variant, "config": config_for(condition, variant).to_json(),
+            "seeds": [r["seed"] for r in rows], "sweep": sweep or {}, "rows": rows, "wall_s": 60.0,
+            "stopped_by_budget": False}
+
+
+def test_claims_page_shows_every_verdict_with_its_interval(tmp_path):
+    from benchmarks.claims import judge_all, markdown
+
+    sac = _rows([4.5, 4.6, 4.4], [0.90, 0.91, 0.90], [92.0, 92.2, 91.9])
+    seac = _rows([2.1, 2.2, 2.15], [1.00, 1.01, 0.99], [96.0, 96.5, 96.2])
+    faster = [dict(r, alpha_time=4.0, env_steps=100) for r in _rows([3.0, 3.1, 3.05], [0.90, 0.905, 0.9], [95.0, 95.2, 95.1])]
+    runs = {"default/seac": _run("default", "seac", seac), "default/sac": _run("default", "sac", sac),
+            "default/ppo": _run("default", "ppo", _rows([4.6, 4.5, 4.7], [0.92, 0.91, 0.93], [88.0, 89.0, 88.5])),
+            "default/seac+moseac": _run("default", "seac+moseac", seac),
+            "default/seac sweep": _run("default", "seac", faster, {"alpha_time": [4.0]}),
+            "mass-change/seac": _run("mass-change", "seac", seac), "mass-change/sac": _run("mass-change", "sac", sac),
+            "mass-change/seac+moseac": _run("mass-change", "seac+moseac", seac)}
+    for r in runs.values():
+        for row in r["rows"]:
+            row.setdefault("env_steps", 100)
+    data = {"settings": {"seeds": 3, "sweep_seeds": 3, "condition_seeds": 3, "budget_minutes": 15.0,
+                         "argv": ["--conditions", "mass-change"]},
+            "machine": {"cpu_count": 2, "machine": "x86_64", "jax_version": "0"}, "runs": runs,
+            "claims": judge_all(runs, ["mass-change"]), "total_wall_s": 600.0}
+    markdown.render(data, str(tmp_path))
+    md = (tmp_path / "claims.md").read_text()
+    cut = 100 * (1 - 2.15 / 4.5)
+    assert f"{cut:.0f} [" in md  # claim 1's cut in percent, with its interval
+    assert "**holds with a change** (SEAC alpha_time=4)" in md  # claim 2, passed by the sweep's setting
+    assert md.count("| mass-change: ") == 1 and "| default: " in md
+    assert "| default | seac alpha_time=4 | 3 |" in md and (tmp_path / "tradeoff.png").stat().st_size > 10_000
+    assert json.loads((tmp_path / "claims.json").read_text())["claims"] == json.loads(json.dumps(data["claims"]))
+
+
 @pytest.mark.slow
 def test_claims_command_judges_every_claim_and_redraws_from_json(tmp_path, monkeypatch):
     from benchmarks import claims
     from benchmarks.claims import runs as claim_runs
 
     out = tmp_path / "claims"
-    args = ["--tiny", "--seeds", "2", "--sweep-seeds", "2", "--condition-seeds", "2", "--sweep", "alpha_time=3",
+    # One seed: the same programs as the tiny report's (tests/test_report.py), which then loads
+    # them from the session's compilation cache; verdicts from intervals are tested above.
+    args = ["--tiny", "--seeds", "1", "--sweep-seeds", "1", "--condition-seeds", "1", "--sweep", "alpha_time=3",
             "--conditions", "friction-0.6", "--out", str(out)]
     assert claims.main(args) == 0
     data = json.loads((out / "claims.json").read_text())
     assert sorted(data["runs"]) == sorted(["default/seac", "default/sac", "default/ppo", "default/seac+moseac",
                                            "default/seac sweep", "friction-0.6/seac", "friction-0.6/seac+moseac",
                                            "friction-0.6/sac"])
-    allowed = {HOLDS, CHANGED, FAILS}
     for condition in ("default", "friction-0.6"):
-        assert {j["verdict"] for j in data["claims"][condition].values()} <= allowed, condition
+        assert {j["verdict"] for j in data["claims"][condition].values()} == {UNSETTLED}, condition
     assert set(data["claims"]["default"]["task_time"]["measured"]) == {"SEAC", "SEAC+MOSEAC", "SEAC alpha_time=3"}
     for name, run in data["runs"].items():
-        assert len(run["rows"]) == 2 and all(math.isfinite(r["mean_return"]) for r in run["rows"]), name
+        assert len(run["rows"]) == 1 and all(math.isfinite(r["mean_return"]) for r in run["rows"]), name
         assert all("durations" in r for r in run["rows"]) == name.split("/")[1].startswith("seac"), name
     assert data["runs"]["friction-0.6/sac"]["config"]["env"]["friction_coefficient"] == 0.6
     md = (out / "claims.md").read_text()
@@ -140,7 +177,7 @@ def test_claims_command_judges_every_claim_and_redraws_from_json(tmp_path, monke
     (out / "partial.json").write_text(json.dumps({**data, "done": "friction-0.6/sac", "elapsed_s": 10.0}))
     monkeypatch.setattr(claim_runs, "train_and_measure", lambda *a, **k: pytest.fail("a finished run trained again"))
     monkeypatch.setattr(claims, "train_and_measure", lambda *a, **k: pytest.fail("a finished run trained again"))
-    with pytest.raises(SystemExit, match="seeds: 2 -> 3"):
+    with pytest.raises(SystemExit, match="seeds: 1 -> 3"):
         claims.main([*args, "--seeds", "3", "--resume"])
     assert claims.main([*args, "--resume"]) == 0
     assert json.loads((out / "claims.json").read_text())["claims"] == data["claims"]
