@@ -22,7 +22,7 @@ import sys
 import time
 
 from benchmarks.claims import markdown
-from benchmarks.claims.runs import CONDITIONS, EVAL_TASKS, VARIANTS, run_name, train_and_measure
+from benchmarks.claims.runs import CONDITIONS, EVAL_TASKS, VARIANTS, run_name, setting_rows, train_and_measure
 from benchmarks.claims.verdicts import judge
 from benchmarks.partial_run import PartialRun
 from benchmarks.results_io import machine_info
@@ -104,20 +104,11 @@ def collect(args: argparse.Namespace, say) -> dict:
     return data
 
 
-def _setting_rows(result: dict) -> dict[str, list[dict]]:
-    """A sweep run's rows grouped by setting, keyed like ``alpha_time=2``."""
-    groups: dict[str, list[dict]] = {}
-    for row in result["rows"]:
-        key = ", ".join(f"{k}={row[k]:g}" for k in result["sweep"])
-        groups.setdefault(key, []).append(row)
-    return groups
-
-
 def judge_all(runs: dict, conditions) -> dict:
     """The claims on the default physics (with every change of SEAC as a candidate), and per condition."""
     rows = {name: r["rows"] for name, r in runs.items()}
     candidates = {"SEAC": rows["default/seac"], "SEAC+MOSEAC": rows["default/seac+moseac"]}
-    candidates |= {f"SEAC {k}": v for k, v in _setting_rows(runs["default/seac sweep"]).items()}
+    candidates |= {f"SEAC {k}": v for k, v in setting_rows(runs["default/seac sweep"]).items()}
     out = {"default": judge(candidates, rows["default/sac"], {"SAC": rows["default/sac"], "PPO": rows["default/ppo"]})}
     for c in conditions:
         sac = rows[run_name(c, "sac")]

@@ -7,7 +7,7 @@ import shlex
 import os
 
 from benchmarks.claims.intervals import Interval, mean_interval
-from benchmarks.claims.runs import CONDITIONS
+from benchmarks.claims.runs import CONDITIONS, setting_rows
 from benchmarks.claims.verdicts import RETURN_MARGIN, TIME_MARGIN_S, values
 
 CLAIM_TITLES = {
@@ -59,12 +59,7 @@ def runs_table(runs: dict) -> str:
     head = "| condition | variant | seeds | " + " | ".join(label for _, label, _ in COLUMNS) + " | env steps | wall |"
     lines = [head, "| --- | --- | ---: | " + " | ".join("---:" for _ in COLUMNS) + " | ---: | ---: |"]
     for name, r in runs.items():
-        groups = {"": r["rows"]}
-        if r["sweep"]:
-            groups = {}
-            for row in r["rows"]:
-                groups.setdefault(", ".join(f"{k}={row[k]:g}" for k in r["sweep"]), []).append(row)
-        for setting, rows in groups.items():
+        for setting, rows in setting_rows(r).items():
             cells = [mean_interval(values(rows, key)).text(digits) for key, _, digits in COLUMNS]
             budget = " (budget)" if r["stopped_by_budget"] else ""
             lines.append(f"| {r['condition']} | {r['variant']}{' ' + setting if setting else ''} | {len(rows)} | "

@@ -80,6 +80,15 @@ def run_name(condition: str, variant: str) -> str:
     return f"{condition}/{variant}"
 
 
+def setting_rows(result: dict) -> dict[str, list[dict]]:
+    """A run's rows grouped by sweep setting, keyed like ``alpha_time=2`` (one group, keyed
+    "", without a sweep)."""
+    groups: dict[str, list[dict]] = {}
+    for row in result["rows"]:
+        groups.setdefault(", ".join(f"{k}={row[k]:g}" for k in result["sweep"]), []).append(row)
+    return groups
+
+
 def duration_stats(episodes: Sequence[dict]) -> dict:
     """How one policy's durations change as the goal nears, over its example episodes.
 
