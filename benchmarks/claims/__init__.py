@@ -48,9 +48,10 @@ def _parse(argv) -> argparse.Namespace:
                         help=f"SEAC's reward-weight sweep (repeatable; default {' '.join(DEFAULT_SWEEP)})")
     parser.add_argument("--conditions", nargs="*", default=[c for c in CONDITIONS if c != "default"],
                         help=f"breaking conditions to run (default all: {', '.join(c for c in CONDITIONS if c != 'default')})")
-    parser.add_argument("--budget-minutes", type=float, default=15.0,
+    parser.add_argument("--budget-minutes", type=float, default=45.0,
                         help="wall-clock cap per run (all its seeds); a run that reaches it stops at its next "
-                        "evaluation (default 15: the default presets with 5 seeds finish inside it)")
+                        "evaluation (default 45: SEAC's default preset with 5 seeds takes ~20 on 2 CPU cores; "
+                        "the paper preset is the run it is for)")
     parser.add_argument("--tiny", action="store_true", help="a few thousand steps per run, two seeds (smoke test)")
     parser.add_argument("--from-json", default=None, help="redraw claims.md from its claims.json, no training")
     parser.add_argument("--resume", action="store_true",
