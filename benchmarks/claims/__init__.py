@@ -89,12 +89,13 @@ def collect(args: argparse.Namespace, say) -> dict:
     plan = [("default", v, args.seeds, None) for v in MAIN_VARIANTS]
     plan.append(("default", "seac", args.sweep_seeds, args.sweep))
     plan += [(c, v, args.condition_seeds, None) for c in args.conditions for v in CONDITION_VARIANTS]
-    budget_s = args.budget_minutes * 60
     for condition, variant, seeds, sweep in plan:
         name = run_name(condition, variant) + (" sweep" if sweep else "")
         if name in data["runs"]:
             continue
         say(f"== {name} ({seeds} seed(s){' x ' + str(sweep) if sweep else ''}, vmapped)")
+        cap = CONDITIONS[condition].budget_minutes
+        budget_s = 60 * min(args.budget_minutes, cap if cap is not None else args.budget_minutes)
         data["runs"][name] = train_and_measure(condition, variant, range(seeds), budget_s, args.out, say,
                                                sweep=sweep, episodes=TINY_TASKS if args.tiny else EVAL_TASKS,
                                                **overrides(variant))

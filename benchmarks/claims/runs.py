@@ -40,6 +40,8 @@ class Condition(NamedTuple):
     """One line for the tables."""
     fields: Mapping[str, object] = {}
     """Config fields it changes besides the preset's."""
+    budget_minutes: float | None = None
+    """A tighter wall-clock cap for its runs than ``--budget-minutes`` (None: that one)."""
 
 
 CONDITIONS: dict[str, Condition] = {
@@ -53,9 +55,10 @@ CONDITIONS: dict[str, Condition] = {
         "default", {"mass_change_range": (10.0, 40.0)},
         "the mass jumps once, within the first second, to 10-40 kg (not observed)"),
     # One SAC update of the paper's (256, 256) networks costs ~0.57 GFLOP, so its 3 M updates
-    # take hours on a CPU: it is evaluated often enough that the budget can stop it.
-    "paper-preset": Condition("paper", {}, "the paper's Appendix B: (256, 256) networks, update-to-data 1",
-                              {"eval_every": 16_384}),
+    # take hours a seed on a CPU: it gets the wall time our default SEAC run takes, and is
+    # evaluated often enough for that cap to stop it.
+    "paper-preset": Condition("paper", {}, "the paper's Appendix B: (256, 256) networks, update-to-data 1; "
+                              "20 min a run", {"eval_every": 16_384}, budget_minutes=20.0),
 }
 
 VARIANTS: dict[str, tuple[str, dict]] = {
