@@ -26,6 +26,7 @@ from benchmarks.claims.runs import CONDITIONS, EVAL_TASKS, VARIANTS, run_name, s
 from benchmarks.claims.verdicts import judge
 from benchmarks.partial_run import PartialRun
 from benchmarks.results_io import machine_info
+from benchmarks.smoke import tiny_training
 
 __all__ = ["main"]
 
@@ -75,10 +76,8 @@ def _parse(argv) -> argparse.Namespace:
 
 def collect(args: argparse.Namespace, say) -> dict:
     """Train every run (skipping those a resumed run finished) and judge the claims."""
-    from benchmarks.report.collect import tiny_overrides
-
     def overrides(variant: str) -> dict:
-        return tiny_overrides(VARIANTS[variant][0]) if args.tiny else {}
+        return tiny_training(VARIANTS[variant][0]) if args.tiny else {}
 
     settings = {"seeds": args.seeds, "condition_seeds": args.condition_seeds, "sweep_seeds": args.sweep_seeds,
                 "sweep": {k: list(v) for k, v in args.sweep.items()}, "conditions": list(args.conditions),

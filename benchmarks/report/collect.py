@@ -18,10 +18,10 @@ import numpy as np
 from benchmarks import peers, train_throughput
 from benchmarks.partial_run import PartialRun
 from benchmarks.results_io import machine_info
+from benchmarks.smoke import tiny_training
 from benchmarks.seeds import evaluate_seeds, train_seeds
-from seac_jax.env_params import EnvParams
 from seac_jax import policy as policy_module
-from seac_jax.algos import make_env, spec
+from seac_jax.algos import make_env
 from seac_jax.configs import preset
 from seac_jax.evaluate import traces
 from seac_jax.learning_curve import first_reaching
@@ -45,20 +45,11 @@ PAPER = {
 }
 
 
-def tiny_overrides(algo: str) -> dict:
-    """Settings for a smoke run of a few thousand steps (the end-to-end test)."""
-    common = dict(num_envs=16, actor_widths=(16,), critic_widths=(16,), eval_episodes=16, env=EnvParams(substeps=4))
-    if spec(algo).family == "sac":
-        return common | dict(total_steps=2048, batch_size=32, buffer_size=1024, warmup_steps=64,
-                             updates_per_step=2, eval_every=512)
-    return common | dict(total_steps=4096, unroll_length=8, minibatches=2, eval_every=1024)
-
-
 def _task_counts(tiny: bool) -> tuple[int, int]:
     """(few, many) tasks to evaluate on: a --tiny run evaluates as many as it trains with,
     so its evaluations reuse the training's compiled program."""
     if tiny:
-        episodes = tiny_overrides("seac")["eval_episodes"]
+        episodes = tiny_training("seac")["eval_episodes"]
         return episodes, episodes
     return TASKS_FEW, TASKS_MANY
 
@@ -75,7 +66,7 @@ def _decision_us(pol, repeats: int = 2000) -> float:
 def run_algorithm(algo: str, seeds: list[int], budget_s: float, out_dir: str, tiny: bool,
                   say: Callable[[str], None]) -> dict:
     """Train, evaluate and export one algorithm; every number the report needs from it."""
-    config = preset("default", algo, **(tiny_overrides(algo) if tiny else {}))
+    config = preset("default", algo, **(tiny_training(algo) if tiny else {}))
     runs = train_seeds(config, seeds, budget_s=budget_s, progress=say)
     few, many = _task_counts(tiny)
     tasks100 = evaluate_seeds(runs, jax.random.key(TASKS_100_SEED), few)
