@@ -116,27 +116,31 @@ def test_two_runs_at_once_share_an_empty_cache_and_a_third_loads_every_program(t
     assert a["actor"] == b["actor"] == warm["actor"] and a["eval"] == b["eval"] == warm["eval"]
 
 
-def test_an_entry_whose_write_never_finished_is_removed_and_the_cache_takes_new_ones(tmp_path, no_jax_cache):
-    import warnings
+# A run starting on a cache directory: compile one program with warnings as errors (JAX
+# warns, instead of raising, when it cannot write an entry).
+WRITE = """
+import warnings
+import jax, jax.numpy as jnp
+from seac_jax import compilation_cache
+compilation_cache.enable()
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+warnings.simplefilter("error")
+jax.jit(lambda x: jnp.sin(x) * 3.25 + 0.125).lower(jnp.ones(7)).compile()
+"""
 
-    import jax
-    import jax.numpy as jnp
 
+def test_an_entry_whose_write_never_finished_is_removed_and_the_cache_takes_new_ones(tmp_path):
     # A program cut short by a full disk (no -atime file written after it) beside a whole entry.
     (tmp_path / "jit_a-1234-cache").write_bytes(b"\x00" * 600)
     (tmp_path / "jit_b-5678-cache").write_bytes(b"whole")
     (tmp_path / "jit_b-5678-atime").write_bytes((1).to_bytes(8, "little"))
-    assert cache.enable(str(tmp_path)) == str(tmp_path)
+    env = {**os.environ, cache.ENV_VAR: str(tmp_path), "PYTHONPATH": ROOT}
+    # Before the repair JAX failed every write to such a directory ("Error writing persistent
+    # compilation cache entry"); the run removes the unfinished entry and writes its own.
+    done = subprocess.run([sys.executable, "-c", WRITE], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
     assert not (tmp_path / "jit_a-1234-cache").exists()
     assert (tmp_path / "jit_b-5678-cache").read_bytes() == b"whole" and (tmp_path / "jit_b-5678-atime").exists()
-    assert cache.remove_unfinished_entries(str(tmp_path)) == []
-    # JAX adds new entries again without a warning (before the repair every write failed).
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")
-            jax.jit(lambda x: jnp.sin(x) * 3.25 + 0.125).lower(jnp.ones(7)).compile()
-    finally:
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", cache.MIN_COMPILE_SECONDS)
     new = [p.name for p in tmp_path.iterdir() if p.name.endswith("-cache") and not p.name.startswith("jit_b")]
     assert new and all((tmp_path / (n.removesuffix("-cache") + "-atime")).exists() for n in new)
+    assert cache.remove_unfinished_entries(str(tmp_path)) == []
