@@ -31,6 +31,23 @@ def static_constant(default, check: Check | None = None):
     return struct.field(pytree_node=False, default=default, metadata={"check": check})
 
 
+NUMBER, RANGE, STATIC = "number", "range", "static"
+"""The kinds of EnvParams field: a traced number (sweepable), a (low, high) range drawn
+from per episode (its bounds traced, whether it is set static), a static constant."""
+
+
+def field_kind(f: dataclasses.Field) -> str:
+    """NUMBER, RANGE or STATIC: what kind of EnvParams field ``f`` is."""
+    if not f.metadata.get("pytree_node", True):
+        return STATIC
+    return RANGE if f.metadata.get("range") else NUMBER
+
+
+def field_names(*kinds: str) -> tuple[str, ...]:
+    """The names of EnvParams' fields of the given kinds, in declaration order."""
+    return tuple(f.name for f in dataclasses.fields(EnvParams) if field_kind(f) in kinds)
+
+
 def _boolean(value) -> str | None:
     return None if isinstance(value, bool) else "must be True or False"
 
@@ -123,9 +140,7 @@ class EnvParams:
         """These constants with every traced number at its default: what a compiled program
         depends on (the static fields, and which ranges are set; their bounds are kept too,
         since a program could not tell them from a default)."""
-        kept = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                if not f.metadata.get("pytree_node", True) or f.metadata.get("range")}
-        return EnvParams(**kept)
+        return EnvParams(**{name: getattr(self, name) for name in field_names(STATIC, RANGE)})
 
     @property
     def friction_force(self) -> jax.Array:

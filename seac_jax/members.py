@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from seac_jax.configs import Config, traced_fields
-from seac_jax.env_params import EnvParams
+from seac_jax.env_params import NUMBER, RANGE, STATIC, EnvParams, field_names
 
 Sweep = Mapping[str, Sequence[float]]
 """Field name -> the values it takes (a product over the fields)."""
@@ -29,8 +29,7 @@ Sweep = Mapping[str, Sequence[float]]
 
 def env_number_fields() -> tuple[str, ...]:
     """The env constants that are traced numbers (sweepable)."""
-    return tuple(f.name for f in dataclasses.fields(EnvParams)
-                 if f.metadata.get("pytree_node", True) and not f.metadata.get("range"))
+    return field_names(NUMBER)
 
 
 def sweepable_fields(config: Config) -> tuple[str, ...]:
@@ -44,11 +43,9 @@ def _canonical(config: Config, name: str) -> str:
     if bare in sweepable_fields(config) and (bare == name or bare in env_number_fields()):
         return bare
     fields = {f.name for f in dataclasses.fields(config)} | {f"env.{f.name}" for f in dataclasses.fields(EnvParams)}
-    static = [f.name for f in dataclasses.fields(EnvParams) if not f.metadata.get("pytree_node", True)]
-    ranges = [f.name for f in dataclasses.fields(EnvParams) if f.metadata.get("range")]
-    if bare in ranges:
+    if bare in field_names(RANGE):
         why = f"is a (low, high) range, not a number: set it for the run with --env.{bare.replace('_', '-')} LOW HIGH"
-    elif name in fields or bare in static:
+    elif name in fields or bare in field_names(STATIC):
         why = "is static (it changes the compiled program: run each value on its own)"
     else:
         why = f"is not a field of {config.algo}'s config or of the env"
@@ -89,8 +86,7 @@ def hp_axes(config: Config, fields: Sequence[str]):
     return base._replace(
         **{name: (0 if name in fields else None) for name in base._fields if name != "env"},
         # Ranges (never swept) are given None too: a prefix that maps none of their bounds.
-        env=base.env.replace(**{f.name: (0 if f.name in fields else None) for f in dataclasses.fields(EnvParams)
-                                if f.metadata.get("pytree_node", True)}),
+        env=base.env.replace(**{name: (0 if name in fields else None) for name in field_names(NUMBER, RANGE)}),
     )
 
 
