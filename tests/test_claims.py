@@ -51,7 +51,8 @@ def test_intervals_of_one_seed_are_unsettled_and_five_seeds_use_t_4():
 
 def _rows(steps, time, ret, first_minus_last=0.3, corr=0.5):
     """Hand-made per-seed rows (as the experiment table gives them), one per value."""
-    return [dict(seed=i, mean_control_steps=s, mean_task_time=t, mean_return=r, success_rate=1.0,
+    return [dict(seed=i, solved_control_steps=s, solved_task_time=t, mean_control_steps=s, mean_task_time=t,
+                 mean_return=r, success_rate=1.0,
                  durations=dict(first_minus_last=first_minus_last + 0.01 * i, distance_correlation=corr + 0.01 * i,
                                 by_step=[0.7, 0.3, None, None]))
             for i, (s, t, r) in enumerate(zip(steps, time, ret, strict=True))]
@@ -95,6 +96,20 @@ def test_duration_stats_read_long_then_short_off_episodes():
     reverse = dict(long_short, durations=[0.1, 0.3, 0.8])
     assert duration_stats([reverse])["distance_correlation"] == pytest.approx(-1.0)
     assert duration_stats([reverse])["first_minus_last"] == pytest.approx(-0.7)
+
+
+def test_solved_stats_leave_out_the_tasks_not_solved():
+    from benchmarks.claims.runs import solved_stats
+    from seac_jax.rollout import EvalMetrics
+
+    reached = np.array([1.0, 1.0, 0.0, 1.0], np.float32)  # the third timed out: 500 steps, 100 s
+    outcomes = EvalMetrics(reached_goal=reached, crashed=np.zeros(4), timed_out=1.0 - reached,
+                           episode_return=np.zeros(4), control_steps=np.array([2.0, 3.0, 500.0, 4.0]),
+                           task_time=np.array([0.9, 1.1, 100.0, 1.0]), energy=np.zeros(4))
+    out = solved_stats(outcomes)
+    assert out == {"solved_control_steps": pytest.approx(3.0), "solved_task_time": pytest.approx(1.0)}
+    none = solved_stats(outcomes._replace(reached_goal=np.zeros(4)))
+    assert math.isnan(none["solved_control_steps"]) and math.isnan(none["solved_task_time"])
 
 
 def test_conditions_change_what_they_name_and_nothing_else():
@@ -165,6 +180,8 @@ def test_claims_command_judges_every_claim_and_redraws_from_json(tmp_path, monke
     for name, run in data["runs"].items():
         assert len(run["rows"]) == 1 and all(math.isfinite(r["mean_return"]) for r in run["rows"]), name
         assert all("durations" in r for r in run["rows"]) == name.split("/")[1].startswith("seac"), name
+        assert all("solved_task_time" in r and "solved_control_steps" in r for r in run["rows"]), name
+    assert len(list((out / "policies").glob("*/policies/*.npz"))) == len(data["runs"])  # every run's, SAC's too
     assert data["runs"]["friction-0.6/sac"]["config"]["env"]["friction_coefficient"] == 0.6
     md = (out / "claims.md").read_text()
     assert "## Where the claims break" in md and "friction-0.6" in md and (out / "tradeoff.png").stat().st_size > 10_000

@@ -8,7 +8,7 @@ import os
 
 from benchmarks.claims.intervals import Interval, mean_interval
 from benchmarks.claims.runs import CONDITIONS, setting_rows
-from benchmarks.claims.verdicts import RETURN_MARGIN, TIME_MARGIN_S, values
+from benchmarks.claims.verdicts import RETURN_MARGIN, STEPS, TIME, TIME_MARGIN_S, values
 
 CLAIM_TITLES = {
     "fewer_steps": "1. SEAC needs fewer control steps than SAC at 5 Hz",
@@ -16,8 +16,8 @@ CLAIM_TITLES = {
     "return": "3. SEAC's return is at least SAC's and PPO's",
     "durations": "4. durations go long-then-short as the goal nears",
 }
-COLUMNS = (("success_rate", "success", 3), ("mean_control_steps", "control steps / task", 3),
-           ("mean_task_time", "task time, s", 3), ("mean_return", "return", 3))
+COLUMNS = (("success_rate", "success", 3), (STEPS, "control steps / solved task", 3),
+           (TIME, "time / solved task, s", 3), ("mean_return", "return", 3), ("mean_task_time", "time / task, s", 3))
 
 
 def _iv(d: dict | None, digits: int = 3, scale: float = 1.0, unit: str = "") -> str:
@@ -94,13 +94,11 @@ def tradeoff_figure(data: dict, out_dir: str) -> str | None:
     base = [dict(row, **{f: data["runs"]["default/seac"]["config"]["env"].get(f, row.get(f)) for f in fields})
             for row in runs["default/seac"]["rows"]]
     sac = runs["default/sac"]["rows"]
-    marks = {"SAC (5 Hz), ours": (mean_interval(values(sac, "mean_task_time")).mean,
-                                  mean_interval(values(sac, "mean_control_steps")).mean),
+    marks = {"SAC (5 Hz), ours": (mean_interval(values(sac, TIME)).mean, mean_interval(values(sac, STEPS)).mean),
              "paper's SEAC (0.9 s, median 3)": (0.9, 3.0)}
     moseac = runs["default/seac+moseac"]["rows"]
-    marks["SEAC+MOSEAC, ours"] = (mean_interval(values(moseac, "mean_task_time")).mean,
-                                  mean_interval(values(moseac, "mean_control_steps")).mean)
-    ax = plot.tradeoff(base + sweep["rows"], by=fields, mark=marks, label="SEAC over the sweep")
+    marks["SEAC+MOSEAC, ours"] = (mean_interval(values(moseac, TIME)).mean, mean_interval(values(moseac, STEPS)).mean)
+    ax = plot.tradeoff(base + sweep["rows"], x=TIME, y=STEPS, by=fields, mark=marks, label="SEAC over the sweep")
     ax.set_title("SEAC's trade-off: task time vs control steps (default physics)")
     return os.path.basename(plot.save(ax.figure, os.path.join(out_dir, "tradeoff.png")))
 
@@ -129,7 +127,8 @@ Made by `python -m benchmarks.claims {shlex.join(s['argv'])}` in {data['total_wa
 Seeds: {s['seeds']} per algorithm on the default physics, {s['sweep_seeds']} per setting of the sweep, {s['condition_seeds']}
 per run of a breaking condition; the seeds of a run are vmapped in one program (budget {s['budget_minutes']} min a run).
 Every seed is evaluated deterministically on 1000 fresh tasks (seed s of every algorithm meets the same
-tasks). Intervals are 95% over seeds (Student's t for a mean, Welch's for a difference); the durations are
+tasks); control steps and task time are per solved task (the few time-outs, 500 steps each, would
+dominate a mean over all tasks; the last column has that mean). Intervals are 95% over seeds (Student's t for a mean, Welch's for a difference); the durations are
 read off 100 example tasks per seed. A claim *holds* when its interval lies on its side (task time within
 {TIME_MARGIN_S} s of SAC's, return within {RETURN_MARGIN} of the other's); *holds with a change* when plain SEAC fails
 it but SEAC with MOSEAC's adaptive reward or other reward weights passes it (named in brackets);

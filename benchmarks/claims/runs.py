@@ -5,11 +5,13 @@ tasks per seed, with the learned durations read off 100 example tasks per seed."
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import NamedTuple
 
+import jax
 import numpy as np
 from scipy import stats
 
@@ -18,6 +20,7 @@ from seac_jax.env_params import EnvParams
 from seac_jax.evaluate import traces
 from seac_jax.experiment import run, write_policies
 from seac_jax.plan import step_plan
+from seac_jax.rollout import EvalMetrics
 from seac_jax.policy import load
 from seac_jax.run_dir import POLICIES_DIR
 
@@ -92,6 +95,17 @@ def setting_rows(result: dict) -> dict[str, list[dict]]:
     return groups
 
 
+def solved_stats(outcomes: EvalMetrics) -> dict:
+    """Control steps and task time per solved task (means over the tasks whose goal was
+    reached; NaN if none was): what the paper's steps and times per task measure, without
+    the few time-outs (500 steps each) that would dominate a mean over every task."""
+    reached = np.asarray(outcomes.reached_goal) > 0.5
+    if not reached.any():
+        return {"solved_control_steps": math.nan, "solved_task_time": math.nan}
+    return {"solved_control_steps": float(np.asarray(outcomes.control_steps)[reached].mean()),
+            "solved_task_time": float(np.asarray(outcomes.task_time)[reached].mean())}
+
+
 def duration_stats(episodes: Sequence[dict]) -> dict:
     """How one policy's durations change as the goal nears, over its example episodes.
 
@@ -146,10 +160,11 @@ def train_and_measure(condition: str, variant: str, seeds: Sequence[int], budget
         "wall_s": time.perf_counter() - start,
         "stopped_by_budget": bool(ex.history) and ex.history[-1]["env_steps"] < step_plan(config).env_steps,
     }
-    if config.elastic:
-        folder = os.path.join(out_dir, POLICIES_DIR, run_name(condition, variant).replace("/", "_").replace(" ", "_"))
-        write_policies(folder, config, ex.members, ex.states)
-        for row, name in zip(result["rows"], ex.members.names(), strict=True):
+    folder = os.path.join(out_dir, POLICIES_DIR, label.replace("/", "_").replace(" ", "_"))
+    write_policies(folder, config, ex.members, ex.states)  # every run's, to measure more without training
+    for i, (row, name) in enumerate(zip(result["rows"], ex.members.names(), strict=True)):
+        row.update(solved_stats(jax.tree.map(lambda x, i=i: x[i], ex.outcomes)))
+        if config.elastic:
             policy = load(os.path.join(folder, POLICIES_DIR, f"{name}.npz"))
             row["durations"] = duration_stats(traces(policy, min(DURATION_TASKS, episodes), DURATION_TASKS_SEED))
     return result

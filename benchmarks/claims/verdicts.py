@@ -25,6 +25,11 @@ PAPER = {
     "durations": "one or two long steps (0.6-0.8 s), then shorter ones (0.3, 0.2, 0.1 s) near the goal",
 }
 
+STEPS, TIME = "solved_control_steps", "solved_task_time"
+"""Claims 1 and 2 compare control steps and task time per solved task (each seed's mean over
+the tasks it solved): a mean over every task is dominated by its rare time-outs (500 steps
+each); each seed's success rate is in the runs table beside it."""
+
 Rows = Sequence[Mapping]
 """Per-member rows of one run (``seac_jax.experiment`` tables), one per seed."""
 
@@ -54,24 +59,24 @@ def _above(interval: Interval, bound: float) -> bool | None:
 
 
 def fewer_steps(candidate: Rows, sac: Rows) -> dict:
-    """Claim 1: fewer control steps per task than SAC (the relative cut, interval scaled by SAC's mean)."""
-    d = difference_interval(values(candidate, "mean_control_steps"), values(sac, "mean_control_steps"))
-    base = mean_interval(values(sac, "mean_control_steps")).mean
+    """Claim 1: fewer control steps per solved task than SAC (the relative cut, interval scaled by SAC's mean)."""
+    d = difference_interval(values(candidate, STEPS), values(sac, STEPS))
+    base = mean_interval(values(sac, STEPS)).mean
     cut = Interval(-d.mean / base, -d.high / base, -d.low / base, d.n)
     return {"passed": _below(d, 0.0), "difference": d.to_json(), "cut": cut.to_json(),
-            "candidate": mean_interval(values(candidate, "mean_control_steps")).to_json(),
-            "baseline": mean_interval(values(sac, "mean_control_steps")).to_json()}
+            "candidate": mean_interval(values(candidate, STEPS)).to_json(),
+            "baseline": mean_interval(values(sac, STEPS)).to_json()}
 
 
 def same_task_time(candidate: Rows, sac: Rows) -> dict:
-    """Claim 2: a task time no longer than SAC's (within TIME_MARGIN_S), with fewer steps."""
-    d = difference_interval(values(candidate, "mean_task_time"), values(sac, "mean_task_time"))
+    """Claim 2: a time per solved task no longer than SAC's (within TIME_MARGIN_S), with fewer steps."""
+    d = difference_interval(values(candidate, TIME), values(sac, TIME))
     steps = fewer_steps(candidate, sac)
     time_ok = _below(d, TIME_MARGIN_S)
     passed = None if time_ok is None else bool(time_ok and steps["passed"])
     return {"passed": passed, "difference": d.to_json(),
-            "candidate": mean_interval(values(candidate, "mean_task_time")).to_json(),
-            "baseline": mean_interval(values(sac, "mean_task_time")).to_json(),
+            "candidate": mean_interval(values(candidate, TIME)).to_json(),
+            "baseline": mean_interval(values(sac, TIME)).to_json(),
             "fewer_steps": steps["passed"]}
 
 

@@ -19,6 +19,8 @@ LABELS = {
     "p90_control_steps": "90th percentile of control steps per task",
     "mean_task_time": "average task time (s)",
     "energy_per_task": "average energy per task (J)",
+    "solved_control_steps": "average control steps per solved task",
+    "solved_task_time": "average time per solved task (s)",
     "episodes": "evaluation episodes",
     "env_steps": "env steps (per seed)",
     "updates": "gradient updates (per seed)",
