@@ -47,6 +47,7 @@ def test_intervals_of_one_seed_are_unsettled_and_five_seeds_use_t_4():
     assert iv.high - iv.mean == pytest.approx(2.7764451 * math.sqrt(2.5) / math.sqrt(5), rel=1e-6)
     with pytest.raises(ValueError, match="at least one value"):
         mean_interval([])
+    assert mean_interval([math.nan, 1.0]).text() == "-"  # a seed that solved no task has no time per solved task
 
 
 def _rows(steps, time, ret, first_minus_last=0.3, corr=0.5):

@@ -32,8 +32,10 @@ class Interval(NamedTuple):
 
     def text(self, digits: int = 3) -> str:
         """``mean [low, high]`` with ``digits`` significant digits of the larger of the mean
-        and the interval's width (the same decimals for all three, at most 4), or the mean
-        alone without an interval."""
+        and the interval's width (the same decimals for all three, at most 4), the mean
+        alone without an interval, "-" without a mean (no seed solved a task)."""
+        if math.isnan(self.mean):
+            return "-"
         width = 0.0 if math.isnan(self.low) else self.high - self.low
         scale = max(abs(self.mean), width)
         decimals = 0 if scale == 0 else min(4, max(0, digits - 1 - math.floor(math.log10(scale))))

@@ -22,7 +22,7 @@ COLUMNS = (("success_rate", "success", 3), (STEPS, "control steps / solved task"
 
 def _iv(d: dict | None, digits: int = 3, scale: float = 1.0, unit: str = "") -> str:
     """An interval from claims.json as text (``scale``: e.g. 100 for percent)."""
-    if d is None:
+    if d is None or d["mean"] is None:
         return "-"
     nan = float("nan")
     iv = Interval(d["mean"] * scale, (nan if d["low"] is None else d["low"]) * scale,
