@@ -160,6 +160,25 @@ def test_claims_page_shows_every_verdict_with_its_interval(tmp_path):
     assert json.loads((tmp_path / "claims.json").read_text())["claims"] == json.loads(json.dumps(data["claims"]))
 
 
+@pytest.mark.parametrize("argv, named", [
+    (["--seeds", "0"], "--seeds=0 must be >= 1"),
+    (["--condition-seeds", "-1"], "--condition-seeds=-1 must be >= 1"),
+    (["--budget-minutes", "0"], "--budget-minutes=0.0 must be > 0"),
+    (["--conditions", "friction", "mass-change"], "--conditions ['friction'] unknown; allowed: ['friction-0.6'"),
+    (["--conditions", "default"], "--conditions ['default'] unknown"),
+    (["--sweep", "alpha_time"], "must look like FIELD=V1,V2"),
+    (["--sweep", "alpha_time=fast"], "'fast' is not a number"),
+    (["--sweep", "alpha_speed=1,2"], "cannot sweep 'alpha_speed'"),
+])
+def test_bad_flags_are_refused_naming_the_value_and_what_is_allowed(argv, named, capsys, tmp_path):
+    from benchmarks import claims
+
+    with pytest.raises(SystemExit) as exit_:
+        claims.main([*argv, "--out", str(tmp_path / "out")])
+    assert exit_.value.code == 2 and named in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()  # refused before anything was made
+
+
 @pytest.mark.slow
 def test_claims_command_judges_every_claim_and_redraws_from_json(tmp_path, monkeypatch):
     from benchmarks import claims

@@ -22,7 +22,8 @@ import sys
 import time
 
 from benchmarks.claims import markdown
-from benchmarks.claims.runs import CONDITIONS, EVAL_TASKS, VARIANTS, run_name, setting_rows, train_and_measure
+from benchmarks.claims.runs import (CONDITIONS, EVAL_TASKS, VARIANTS, config_for, run_name, setting_rows,
+                                   train_and_measure)
 from benchmarks.claims.verdicts import judge
 from benchmarks.partial_run import PartialRun
 from benchmarks.results_io import machine_info
@@ -38,7 +39,7 @@ TINY_TASKS = 32
 
 
 def _parse(argv) -> argparse.Namespace:
-    from seac_jax.members import parse_sweep
+    from seac_jax.members import Members, parse_sweep
 
     parser = argparse.ArgumentParser(prog="python -m benchmarks.claims", description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default=None, help="output directory (default reports/<date>-claims)")
@@ -69,6 +70,7 @@ def _parse(argv) -> argparse.Namespace:
         parser.error(f"--conditions {unknown} unknown; allowed: {[c for c in CONDITIONS if c != 'default']}")
     try:
         args.sweep = parse_sweep(args.sweep or list(DEFAULT_SWEEP))
+        Members.of(config_for("default", "seac"), [0], args.sweep)  # a bad field fails now, not after hours
     except ValueError as err:
         parser.error(str(err))
     return args
