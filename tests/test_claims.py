@@ -218,3 +218,12 @@ def test_claims_command_judges_every_claim_and_redraws_from_json(tmp_path, monke
         claims.main([*args, "--seeds", "3", "--resume"])
     assert claims.main([*args, "--resume"]) == 0
     assert json.loads((out / "claims.json").read_text())["claims"] == data["claims"]
+
+
+def test_report_refuses_a_claims_file_that_is_not_there_before_it_trains(tmp_path, capsys):
+    from benchmarks import report
+
+    with pytest.raises(SystemExit) as exit_:
+        report.main(["--tiny", "--claims", str(tmp_path / "missing.json"), "--out", str(tmp_path / "out")])
+    assert exit_.value.code == 2 and "missing.json' is not a file" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

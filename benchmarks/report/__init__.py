@@ -52,6 +52,9 @@ def main(argv=None) -> int:
     parser.add_argument("--resume", action="store_true",
                         help="go on from the stages a killed run left in --out/partial.json (same flags)")
     args = parser.parse_args(argv)
+    if args.claims is not None and not os.path.isfile(args.claims):
+        # Checked now, not after the training: a bad path would lose the whole report.
+        parser.error(f"--claims {args.claims!r} is not a file (give the claims.json of a benchmarks.claims run)")
     if args.seeds < 1:
         parser.error(f"--seeds={args.seeds} must be >= 1")
     if not (args.budget_minutes > 0 and args.peer_budget_minutes > 0):
