@@ -62,8 +62,7 @@ def train_seeds(
 
     states, history = train(config, seeds=list(seeds), budget_s=budget_s, log=say, checkpoint_every=None)
     curve = [{"env_steps": line["env_steps"], "wall_time": line["wall_time"], **line["eval"]} for line in history]
-    stopped = bool(history) and history[-1]["env_steps"] < step_plan(config).env_steps
-    return SeedRuns(config, list(seeds), states, curve, time.perf_counter() - start, stopped)
+    return SeedRuns(config, list(seeds), states, curve, time.perf_counter() - start, step_plan(config).ended_early(history))
 
 
 def evaluate_seeds(runs: SeedRuns, key: jax.Array, episodes: int) -> EvalMetrics:

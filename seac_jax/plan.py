@@ -39,6 +39,10 @@ class StepPlan(NamedTuple):
         """Evaluations of the run (one after every chunk)."""
         return -(-self.iterations // self.chunk_iterations)
 
+    def ended_early(self, history: list[dict]) -> bool:
+        """Whether a run whose log is ``history`` stopped before its last step (a time budget)."""
+        return bool(history) and history[-1]["env_steps"] < self.env_steps
+
     def chunk_after(self, done_iterations: int) -> int:
         """Iterations of the chunk that starts after ``done_iterations``."""
         return min(self.chunk_iterations, self.iterations - done_iterations)

@@ -28,6 +28,9 @@ def test_default_plans():
     # Asked for 40 000 steps of 64 envs, a run collects 40 000 rounded up to one vectorised step.
     small = step_plan(default_preset("seac", num_envs=64, total_steps=40_000))
     assert 40_000 <= small.env_steps < 40_000 + 64
+    # A log that ends before the plan's last step is a run stopped early (by its budget).
+    assert not small.ended_early([]) and not small.ended_early([{"env_steps": small.env_steps}])
+    assert small.ended_early([{"env_steps": small.env_steps - 64}])
 
 
 @settings(max_examples=200, deadline=None)

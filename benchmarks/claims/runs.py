@@ -158,7 +158,7 @@ def train_and_measure(condition: str, variant: str, seeds: Sequence[int], budget
         "sweep": {k: list(v) for k, v in (sweep or {}).items()},
         "rows": ex.table,
         "wall_s": time.perf_counter() - start,
-        "stopped_by_budget": bool(ex.history) and ex.history[-1]["env_steps"] < step_plan(config).env_steps,
+        "stopped_by_budget": step_plan(config).ended_early(ex.history),
     }
     folder = os.path.join(out_dir, POLICIES_DIR, label.replace("/", "_").replace(" ", "_"))
     write_policies(folder, config, ex.members, ex.states)  # every run's, to measure more without training
