@@ -12,7 +12,10 @@ JAX writes an entry's program, then its ``-atime`` file. A process killed betwee
 or a write cut short by a full disk, leaves a program without one: perhaps truncated, and
 JAX's size accounting then fails on it at every later write, so no run could add to the
 cache again (each compilation printing "Error writing persistent compilation cache
-entry"). ``enable`` removes such entries first, under JAX's own lock.
+entry"). ``enable`` removes such entries first, under JAX's own lock. JAX writes no
+``-atime`` files at all without a size limit, so a directory shared with processes that
+set ``jax_compilation_cache_dir`` themselves should also get ``enable``'s limit (as the
+tests' ``conftest.py`` does), or their entries count as unfinished here.
 """
 
 from __future__ import annotations

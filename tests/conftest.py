@@ -13,6 +13,8 @@ import tempfile
 import jax
 import pytest
 
+from seac_jax import compilation_cache
+
 # One compilation cache for the whole session, in a fresh temporary directory (the
 # user's own cache is left alone): many tests build the same env and trainer programs,
 # and the session and its subprocesses then compile each one once. Subprocesses
@@ -21,8 +23,11 @@ import pytest
 _SESSION_CACHE = os.environ.get("SEAC_JAX_TEST_CACHE") or tempfile.mkdtemp(prefix="seac_jax_tests_xla_")
 if not os.environ.get("SEAC_JAX_TEST_CACHE"):
     atexit.register(shutil.rmtree, _SESSION_CACHE, ignore_errors=True)
-os.environ["SEAC_JAX_COMPILATION_CACHE"] = _SESSION_CACHE
-jax.config.update("jax_compilation_cache_dir", _SESSION_CACHE)
+os.environ[compilation_cache.ENV_VAR] = _SESSION_CACHE
+# As a run turns it on (with its size limit: JAX then writes each entry's -atime file, without
+# which every CLI subprocess's start would remove the entry as unfinished), and for
+# programs down to 0.3 s, which the tests compile by the hundred.
+compilation_cache.enable(_SESSION_CACHE)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.3)
 
 jax.config.update("jax_num_cpu_devices", 2)

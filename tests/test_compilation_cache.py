@@ -9,6 +9,8 @@ import os
 import subprocess
 import sys
 
+import jax
+import jax.numpy as jnp
 import pytest
 
 from seac_jax import compilation_cache as cache
@@ -144,3 +146,26 @@ def test_an_entry_whose_write_never_finished_is_removed_and_the_cache_takes_new_
     new = [p.name for p in tmp_path.iterdir() if p.name.endswith("-cache") and not p.name.startswith("jit_b")]
     assert new and all((tmp_path / (n.removesuffix("-cache") + "-atime")).exists() for n in new)
     assert cache.remove_unfinished_entries(str(tmp_path)) == []
+
+
+def test_the_sessions_own_entries_outlive_a_run_started_on_its_cache():
+    # The tests' processes and their CLI subprocesses share one cache: an entry this process
+    # writes must have the -atime file a run's start looks for, or that start removes it.
+    directory = jax.config.jax_compilation_cache_dir
+    assert directory == os.environ[cache.ENV_VAR]
+
+    def session_cache_probe(x):
+        return jnp.cos(x) * 1.75 - 0.5
+
+    previous = jax.config.jax_persistent_cache_min_compile_time_secs
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    try:
+        jax.jit(session_cache_probe).lower(jnp.ones(11)).compile()
+    finally:
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", previous)
+    mine = [n for n in os.listdir(directory) if n.startswith("jit_session_cache_probe-") and n.endswith("-cache")]
+    assert mine
+    done = subprocess.run([sys.executable, "-c", WRITE], cwd=ROOT, env={**os.environ, "PYTHONPATH": ROOT},
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert all(os.path.exists(os.path.join(directory, n)) for n in mine)
