@@ -23,8 +23,9 @@ def test_default_plans():
     assert (seac.warmup_iterations, seac.iterations, seac.chunk_iterations) == (10, 5850, 100)
     assert seac.env_steps == 6_000_640 and seac.total_updates == 5850 * 32
     ppo = step_plan(default_preset("ppo"))
-    assert (ppo.iterations, ppo.chunk_iterations, ppo.chunks) == (1221, 64, 20)
-    assert ppo.chunk_after(64 * 19) == 5
+    # 2 442 rollouts of 32 x 1024: 80 019 456 transitions for 80 M asked, the last chunk short.
+    assert (ppo.iterations, ppo.chunk_iterations, ppo.chunks) == (2442, 64, 39)
+    assert ppo.env_steps == 80_019_456 and ppo.chunk_after(64 * 38) == 10
     # Asked for 40 000 steps of 64 envs, a run collects 40 000 rounded up to one vectorised step.
     small = step_plan(default_preset("seac", num_envs=64, total_steps=40_000))
     assert 40_000 <= small.env_steps < 40_000 + 64

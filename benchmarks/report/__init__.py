@@ -38,9 +38,9 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.report", description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default=None, help="report directory (default reports/<date>, or beside --from-json)")
     parser.add_argument("--seeds", type=int, default=2, help="seeds per algorithm, vmapped (default 2)")
-    parser.add_argument("--budget-minutes", type=float, default=10.0,
+    parser.add_argument("--budget-minutes", type=float, default=15.0,
                         help="wall-clock cap per algorithm's training (all seeds); a run that reaches it stops at "
-                        "its next evaluation (default 10: the default presets finish well inside it)")
+                        "its next evaluation (default 15: the default presets of 2 seeds finish inside it)")
     parser.add_argument("--peer-budget-minutes", type=float, default=4.0,
                         help="wall-clock cap per Brax trainer run (default 4)")
     parser.add_argument("--tiny", action="store_true",
