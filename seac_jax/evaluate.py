@@ -4,7 +4,8 @@
 
 Runs deterministic episodes and prints success, crash and time-out rates, mean return,
 mean/median/p90 control steps per task, mean task time, energy per task, decision FLOPs
-and parameter bytes. ``--trace K`` also writes K episode traces (positions, durations and
+and parameter bytes, and the crash rates of the near-path tasks (whose obstacle lies on or
+near the straight way to the goal, where nearly all crashes happen) and of the others. ``--trace K`` also writes K episode traces (positions, durations and
 forces per step) as JSON beside the results, for plots.
 """
 
@@ -45,9 +46,42 @@ def outcomes(policy: LoadedPolicy, episodes: int, seed: int) -> EvalMetrics:
     return jax.tree.map(np.asarray, metrics)
 
 
+# A task is near-path when its obstacle's edge is within this of the straight segment from
+# start to goal, m: a detour is then needed or close to it (~6% of uniform tasks).
+NEAR_PATH_CLEARANCE = 0.08
+
+
+def path_clearance(start: np.ndarray, goal: np.ndarray, obstacle: np.ndarray, obstacle_radius: float) -> np.ndarray:
+    """Distance from the obstacle's edge to the straight start-goal segment, m (negative: the segment crosses it)."""
+    way = goal - start
+    along = np.sum((obstacle - start) * way, axis=-1) / np.maximum(np.sum(way * way, axis=-1), 1e-12)
+    nearest = start + np.clip(along, 0.0, 1.0)[..., None] * way
+    return np.linalg.norm(nearest - obstacle, axis=-1) - obstacle_radius
+
+
+def task_clearances(policy: LoadedPolicy, episodes: int, seed: int) -> np.ndarray:
+    """``path_clearance`` of each task that :func:`outcomes` plays for the same ``episodes`` and ``seed``."""
+    env = env_for(policy)
+    ps = jax.jit(lambda key: reset_batch(env, key, episodes).pipeline_state)(jax.random.key(seed))
+    return path_clearance(np.asarray(ps.pos), np.asarray(ps.goal), np.asarray(ps.obstacle), env.params.obstacle_radius)
+
+
+def near_path_rates(metrics: EvalMetrics, clearance: np.ndarray) -> dict:
+    """The share of near-path tasks and the crash rates of those and of the others (None where there are none)."""
+    near = clearance < NEAR_PATH_CLEARANCE
+    crashed = np.asarray(metrics.crashed) > 0.5
+
+    def rate(mask):
+        return float(crashed[mask].mean()) if mask.any() else None
+
+    return {"near_path_tasks": float(near.mean()), "near_path_crash_rate": rate(near), "other_crash_rate": rate(~near)}
+
+
 def evaluate_policy(policy: LoadedPolicy, episodes: int, seed: int) -> dict:
     """Deterministic episodes on fresh tasks drawn from ``seed``; returns the summary."""
-    out = summarize(outcomes(policy, episodes, seed))
+    metrics = outcomes(policy, episodes, seed)
+    out = summarize(metrics)
+    out.update(near_path_rates(metrics, task_clearances(policy, episodes, seed)))
     out.update(decision_flops=policy.decision_flops, param_bytes=policy.param_bytes, seed=seed)
     return out
 

@@ -108,7 +108,36 @@ def test_evaluate_matches_a_hand_counted_case(tmp_path, capsys):
     assert result["mean_task_time"] == pytest.approx(500 * 0.01, rel=1e-4)
     assert result["mean_return"] == pytest.approx(float(np.mean(-500 * (distance + 1.0 + 0.01))), rel=1e-4)
     assert result["param_bytes"] == policy.load(path).param_bytes
+    clearance = evaluate_module.path_clearance(np.asarray(tasks.pos), np.asarray(tasks.goal), np.asarray(tasks.obstacle), 0.05)
+    near = clearance < evaluate_module.NEAR_PATH_CLEARANCE
+    assert result["near_path_tasks"] == pytest.approx(near.mean())
+    assert result["other_crash_rate"] == 0.0 and result["near_path_crash_rate"] in (None, 0.0)
     assert "success_rate" in capsys.readouterr().out
+
+
+def test_path_clearance_closed_forms():
+    start, goal = np.array([0.0, 0.0]), np.array([1.0, 0.0])
+    cases = [([0.5, 0.0], -0.05), ([0.3, 0.2], 0.15), ([0.5, -0.1], 0.05), ([1.3, 0.4], 0.45), ([-0.6, 0.8], 0.95)]
+    for obstacle, expected in cases:
+        assert evaluate_module.path_clearance(start, goal, np.array(obstacle), 0.05) == pytest.approx(expected)
+    # The way back is the same segment; moving and turning the task changes nothing.
+    rng = np.random.default_rng(0)
+    s, g, o = rng.uniform(-1, 1, (3, 256, 2))
+    c = evaluate_module.path_clearance(s, g, o, 0.05)
+    assert np.allclose(c, evaluate_module.path_clearance(g, s, o, 0.05))
+    turn = np.array([[0.6, -0.8], [0.8, 0.6]])
+    assert np.allclose(c, evaluate_module.path_clearance(s @ turn + 0.3, g @ turn + 0.3, o @ turn + 0.3, 0.05))
+
+
+def test_near_path_and_other_crash_rates_make_up_the_crash_rate(tmp_path):
+    # Large random weights: a policy that crashes on some tasks and not on others.
+    _, state = trained_like_state("sac")
+    path = str(tmp_path / "wild.npz")
+    policy.export(state, path)
+    result = evaluate_module.evaluate_policy(policy.load(path), 256, 3)
+    share, near, other = result["near_path_tasks"], result["near_path_crash_rate"], result["other_crash_rate"]
+    assert 0.0 < share < 1.0 and result["crash_rate"] > 0.0
+    assert share * near + (1.0 - share) * other == pytest.approx(result["crash_rate"], abs=1e-6)
 
 
 def test_evaluate_traces_and_bad_input(tmp_path, capsys):
