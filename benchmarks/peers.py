@@ -125,8 +125,9 @@ def _brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | No
     }
 
 
-# Evaluations per full run: SAC every ~100 k env steps (as ours), PPO every ~200 k (ours: 2 M).
-NUM_EVALS = {"sac": 60, "ppo": 200}
+# Env steps between evaluations: SAC every 100 k (as ours), PPO every 200 k (ours: 2 M), so
+# the times to a success rate are as fine whatever the preset's total.
+EVAL_EVERY = {"sac": 100_000, "ppo": 200_000}
 # (trainer, elastic) of every Brax run; a tiny run (a smoke test) runs each trainer once,
 # on one env each: the four runs differ only in the env's fixed_duration.
 VARIANTS = (("sac", False), ("sac", True), ("ppo", False), ("ppo", True))
@@ -138,7 +139,8 @@ def brax_trainers(budget_s: float, progress=None, tiny: bool = False, num_timest
     ``tiny``), each capped at budget_s."""
     out = {}
     for kind, elastic in TINY_VARIANTS if tiny else VARIANTS:
-        num_evals = 3 if tiny else NUM_EVALS[kind]
+        total = num_timesteps or default_preset(our_algo(kind, elastic)).total_steps
+        num_evals = 3 if tiny else max(2, total // EVAL_EVERY[kind])
         run = _brax_run(kind, elastic, budget_s, num_timesteps, num_evals, progress, tiny)
         out[run["name"]] = run
     return out

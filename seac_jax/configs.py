@@ -360,8 +360,9 @@ PRESETS: dict[tuple[str, str], Callable[[int], dict]] = {
         warmup_steps=2500, updates_per_step=num_envs, actor_lr=2e-4, critic_lr=2e-4, alpha_lr=2e-4,
         reward_scale=1.0, lr_final_fraction=1.0,
     ),
-    # PPO tuned for a 2-core CPU (see the README for measured runs): 80 M transitions fit the
-    # 5-minute run there; at 40 M the rare tasks that need a detour still crashed ~1.5%.
+    # PPO tuned for a 2-core CPU (see the README for measured runs). 80 M transitions: the rare
+    # tasks that need a detour are learnt only as the learning rate falls, and a slower fall
+    # learns them better (docs/algorithms.md, "Where PPO fails").
     ("default", "ppo"): lambda num_envs: dict(total_steps=80_000_000, lr_final_fraction=0.1, eval_every=2_097_152),
     # The paper gives no PPO hyperparameters: common defaults (lr 3e-4, 10 epochs of 32
     # minibatches, (256, 256) networks, constant learning rate).

@@ -5,8 +5,9 @@
 Runs deterministic episodes and prints success, crash and time-out rates, mean return,
 mean/median/p90 control steps per task, mean task time, energy per task, decision FLOPs
 and parameter bytes, and the crash rates of the near-path tasks (whose obstacle lies on or
-near the straight way to the goal, where nearly all crashes happen) and of the others. ``--trace K`` also writes K episode traces (positions, durations and
-forces per step) as JSON beside the results, for plots.
+near the straight way to the goal, where nearly all crashes happen) and of the others.
+``--trace K`` also writes K episode traces (positions, durations and forces per step) as
+JSON beside the results, for plots.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ def outcomes(policy: LoadedPolicy, episodes: int, seed: int) -> EvalMetrics:
 
 
 # A task is near-path when its obstacle's edge is within this of the straight segment from
-# start to goal, m: a detour is then needed or close to it (~6% of uniform tasks).
+# start to goal, m: a detour is then needed, or close to it.
 NEAR_PATH_CLEARANCE = 0.08
 
 

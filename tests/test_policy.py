@@ -14,7 +14,7 @@ from seac_jax import policy
 from seac_jax.configs import default_preset
 from seac_jax.normalization import stats_update
 from seac_jax.algos.ppo import make_ppo
-from seac_jax.rollout import reset_batch
+from seac_jax.rollout import EvalMetrics, reset_batch
 from seac_jax.algos.sac import make_sac
 
 
@@ -108,7 +108,8 @@ def test_evaluate_matches_a_hand_counted_case(tmp_path, capsys):
     assert result["mean_task_time"] == pytest.approx(500 * 0.01, rel=1e-4)
     assert result["mean_return"] == pytest.approx(float(np.mean(-500 * (distance + 1.0 + 0.01))), rel=1e-4)
     assert result["param_bytes"] == policy.load(path).param_bytes
-    clearance = evaluate_module.path_clearance(np.asarray(tasks.pos), np.asarray(tasks.goal), np.asarray(tasks.obstacle), 0.05)
+    # run_episodes plays reset_batch's tasks (tests/test_evaluation.py checks it task by task).
+    clearance = evaluate_module.path_clearance(*(np.asarray(x) for x in (tasks.pos, tasks.goal, tasks.obstacle)), 0.05)
     near = clearance < evaluate_module.NEAR_PATH_CLEARANCE
     assert result["near_path_tasks"] == pytest.approx(near.mean())
     assert result["other_crash_rate"] == 0.0 and result["near_path_crash_rate"] in (None, 0.0)
@@ -129,15 +130,15 @@ def test_path_clearance_closed_forms():
     assert np.allclose(c, evaluate_module.path_clearance(s @ turn + 0.3, g @ turn + 0.3, o @ turn + 0.3, 0.05))
 
 
-def test_near_path_and_other_crash_rates_make_up_the_crash_rate(tmp_path):
-    # Large random weights: a policy that crashes on some tasks and not on others.
-    _, state = trained_like_state("sac")
-    path = str(tmp_path / "wild.npz")
-    policy.export(state, path)
-    result = evaluate_module.evaluate_policy(policy.load(path), 256, 3)
-    share, near, other = result["near_path_tasks"], result["near_path_crash_rate"], result["other_crash_rate"]
-    assert 0.0 < share < 1.0 and result["crash_rate"] > 0.0
-    assert share * near + (1.0 - share) * other == pytest.approx(result["crash_rate"], abs=1e-6)
+def test_near_path_rates_count_by_hand():
+    # Clearances on both sides of the 8 cm line; crashes among the near and the other tasks.
+    clearance = np.array([-0.03, 0.0799, 0.08, 0.5, 0.01, 0.3])
+    crashed = np.array([1.0, 0.0, 1.0, 0.0, 1.0, 0.0])
+    metrics = EvalMetrics(*([crashed] * 7))
+    rates = evaluate_module.near_path_rates(metrics, clearance)
+    assert rates == {"near_path_tasks": 0.5, "near_path_crash_rate": 2 / 3, "other_crash_rate": 1 / 3}
+    none_near = evaluate_module.near_path_rates(metrics, clearance + 1.0)
+    assert none_near == {"near_path_tasks": 0.0, "near_path_crash_rate": None, "other_crash_rate": 0.5}
 
 
 def test_evaluate_traces_and_bad_input(tmp_path, capsys):
