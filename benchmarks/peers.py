@@ -37,7 +37,7 @@ class _Budget(Exception):
     """Raised from Brax's progress callback to stop a run at its wall-clock budget."""
 
 
-def _brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | None, num_evals: int,
+def _brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | None,
               progress: Callable[[str], None] | None, small: bool) -> dict:
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as ppo
@@ -47,11 +47,13 @@ def _brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | No
     params = EnvParams(substeps=4) if small else EnvParams()
     env = PointMassEnv(params, fixed_duration=None if elastic else FIXED_RATE_DURATION)
     name = run_name(kind, elastic)
+    cfg = default_preset(our_algo(kind, elastic))
+    steps = num_timesteps or cfg.total_steps
+    num_evals = 3 if small else max(2, steps // EVAL_EVERY[kind])
     if kind == "sac":
-        cfg = default_preset(our_algo(kind, elastic))
         num_envs = 16 if small else cfg.num_envs
         kwargs = dict(
-            num_timesteps=num_timesteps or cfg.total_steps, episode_length=500, num_envs=num_envs,
+            num_timesteps=steps, episode_length=500, num_envs=num_envs,
             num_eval_envs=16 if small else cfg.eval_episodes, learning_rate=cfg.actor_lr, discounting=cfg.gamma,
             batch_size=16 if small else cfg.batch_size, reward_scaling=cfg.reward_scale, tau=cfg.tau,
             min_replay_size=64 if small else cfg.warmup_steps, max_replay_size=1024 if small else cfg.buffer_size,
@@ -62,12 +64,11 @@ def _brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | No
         trainer = sac.train
         updates_per_env_step = kwargs["grad_updates_per_step"] / num_envs
     else:
-        cfg = default_preset(our_algo(kind, elastic))
         num_envs = 16 if small else cfg.num_envs
         unroll = 4 if small else cfg.unroll_length
         minibatches = 2 if small else cfg.minibatches
         kwargs = dict(
-            num_timesteps=num_timesteps or cfg.total_steps, episode_length=500, num_envs=num_envs,
+            num_timesteps=steps, episode_length=500, num_envs=num_envs,
             num_eval_envs=16 if small else cfg.eval_episodes, learning_rate=cfg.learning_rate,
             entropy_cost=cfg.entropy_coef, discounting=cfg.gamma, unroll_length=unroll,
             batch_size=num_envs // minibatches, num_minibatches=minibatches, num_updates_per_batch=cfg.epochs,
@@ -139,9 +140,7 @@ def brax_trainers(budget_s: float, progress=None, tiny: bool = False, num_timest
     ``tiny``), each capped at budget_s."""
     out = {}
     for kind, elastic in TINY_VARIANTS if tiny else VARIANTS:
-        total = num_timesteps or default_preset(our_algo(kind, elastic)).total_steps
-        num_evals = 3 if tiny else max(2, total // EVAL_EVERY[kind])
-        run = _brax_run(kind, elastic, budget_s, num_timesteps, num_evals, progress, tiny)
+        run = _brax_run(kind, elastic, budget_s, num_timesteps, progress, tiny)
         out[run["name"]] = run
     return out
 
