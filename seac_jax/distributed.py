@@ -11,6 +11,7 @@ naming the lost process instead of waiting forever inside a collective.
 
 from __future__ import annotations
 
+import atexit
 import dataclasses
 import os
 import sys
@@ -90,7 +91,7 @@ def _int_env(name: str, default: int) -> int:
 def start(cluster: Cluster, cpu_devices: int | None = None) -> PeerWatch | None:
     """Join the run (before JAX computes anything): CPU collectives over gloo, this
     process's ``cpu_devices`` CPU devices, ``jax.distributed.initialize``; returns the
-    watch on the other processes (None for one process), to ``finish`` at the end."""
+    watch on the other processes (None for one process), which finishes at exit."""
     if cpu_devices is not None:
         try:
             jax.config.update("jax_num_cpu_devices", int(cpu_devices))
@@ -107,7 +108,12 @@ def start(cluster: Cluster, cpu_devices: int | None = None) -> PeerWatch | None:
         heartbeat_timeout_seconds=2 * cluster.heartbeat_timeout_s + 10,
         initialization_timeout=max(60, 4 * cluster.heartbeat_timeout_s),
     )
-    return PeerWatch(cluster).start()
+    watch = PeerWatch(cluster).start()
+    # Before JAX's own shutdown (atexit runs last-registered first): once process 0 has passed
+    # the shutdown barrier its coordination service is gone, and a watch still polling it in
+    # another process would take that for a lost coordinator and end a run that succeeded.
+    atexit.register(watch.finish)
+    return watch
 
 
 def _client():

@@ -25,7 +25,6 @@ it was doing; a second signal ends it at once).
 from __future__ import annotations
 
 import argparse
-import atexit
 import dataclasses
 import math
 import os
@@ -246,8 +245,6 @@ def _join(run: RunOptions) -> tuple[int, PeerWatch | None]:
         _error(f"--devices {wanted} must be 0 (all) or a positive multiple of the {cluster.num_processes} processes")
     cpu_devices = os.cpu_count() if wanted == 0 else -(-wanted // cluster.num_processes) if wanted > 1 else None
     watch = start(cluster, cpu_devices)
-    if watch is not None:
-        atexit.register(watch.finish)
     import jax
 
     available = len(jax.devices())
