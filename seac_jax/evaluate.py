@@ -17,13 +17,14 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import jax
 import numpy as np
 
 from seac_jax.env import EnvParams, PointMassEnv
 from seac_jax.policy import LoadedPolicy, load
-from seac_jax.rollout import EvalMetrics, reset_batch, run_episodes, summarize
+from seac_jax.rollout import EvalMetrics, play_episodes, reset_batch, summarize
 
 
 def policy_path(target: str) -> str:
@@ -40,11 +41,25 @@ def env_for(policy: LoadedPolicy) -> PointMassEnv:
     return PointMassEnv(EnvParams(**fields), fixed_duration=policy.meta["fixed_duration"])
 
 
-def outcomes(policy: LoadedPolicy, episodes: int, seed: int) -> EvalMetrics:
-    """Per-task outcomes (NumPy arrays) of deterministic episodes on fresh tasks drawn from ``seed``."""
+class Tasks(NamedTuple):
+    """Where each task of an evaluation starts, its goal and its obstacle, m (NumPy, (episodes, 2))."""
+
+    start: np.ndarray
+    goal: np.ndarray
+    obstacle: np.ndarray
+
+
+def outcomes(policy: LoadedPolicy, episodes: int, seed: int) -> tuple[EvalMetrics, Tasks]:
+    """Per-task outcomes (NumPy arrays) of deterministic episodes on fresh tasks drawn from
+    ``seed``, and those tasks."""
     env = env_for(policy)
-    metrics = jax.jit(lambda key: run_episodes(env, policy.jax_act, key, episodes))(jax.random.key(seed))
-    return jax.tree.map(np.asarray, metrics)
+
+    def play(key):
+        states = reset_batch(env, key, episodes)
+        first = states.pipeline_state
+        return play_episodes(env, policy.jax_act, states), Tasks(first.pos, first.goal, first.obstacle)
+
+    return jax.tree.map(np.asarray, jax.jit(play)(jax.random.key(seed)))
 
 
 # A task is near-path when its obstacle's edge is within this of the straight segment from
@@ -60,13 +75,6 @@ def path_clearance(start: np.ndarray, goal: np.ndarray, obstacle: np.ndarray, ob
     return np.linalg.norm(nearest - obstacle, axis=-1) - obstacle_radius
 
 
-def task_clearances(policy: LoadedPolicy, episodes: int, seed: int) -> np.ndarray:
-    """``path_clearance`` of each task that :func:`outcomes` plays for the same ``episodes`` and ``seed``."""
-    env = env_for(policy)
-    ps = jax.jit(lambda key: reset_batch(env, key, episodes).pipeline_state)(jax.random.key(seed))
-    return path_clearance(np.asarray(ps.pos), np.asarray(ps.goal), np.asarray(ps.obstacle), env.params.obstacle_radius)
-
-
 def near_path_rates(metrics: EvalMetrics, clearance: np.ndarray) -> dict:
     """The share of near-path tasks and the crash rates of those and of the others (None where there are none)."""
     near = clearance < NEAR_PATH_CLEARANCE
@@ -80,9 +88,10 @@ def near_path_rates(metrics: EvalMetrics, clearance: np.ndarray) -> dict:
 
 def evaluate_policy(policy: LoadedPolicy, episodes: int, seed: int) -> dict:
     """Deterministic episodes on fresh tasks drawn from ``seed``; returns the summary."""
-    metrics = outcomes(policy, episodes, seed)
+    metrics, tasks = outcomes(policy, episodes, seed)
     out = summarize(metrics)
-    out.update(near_path_rates(metrics, task_clearances(policy, episodes, seed)))
+    clearance = path_clearance(tasks.start, tasks.goal, tasks.obstacle, env_for(policy).params.obstacle_radius)
+    out.update(near_path_rates(metrics, clearance))
     out.update(decision_flops=policy.decision_flops, param_bytes=policy.param_bytes, seed=seed)
     return out
 

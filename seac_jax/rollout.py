@@ -60,7 +60,12 @@ class EvalMetrics(NamedTuple):
 
 
 def run_episodes(env: PointMassEnv, act: Callable[[jax.Array], jax.Array], key: jax.Array, num_episodes: int) -> EvalMetrics:
-    """Run deterministic episodes on fresh tasks until every one has ended.
+    """Run deterministic episodes on ``num_episodes`` fresh tasks drawn from ``key`` until every one has ended."""
+    return play_episodes(env, act, reset_batch(env, key, num_episodes))
+
+
+def play_episodes(env: PointMassEnv, act: Callable[[jax.Array], jax.Array], states: State) -> EvalMetrics:
+    """Play a batch of reset ``states`` (one task each) deterministically until every one has ended.
 
     ``act`` maps a batch of observations to actions. Finished envs are left as they are
     (``env.step`` is a no-op once done), so the loop stops as soon as all are done.
@@ -86,7 +91,7 @@ def run_episodes(env: PointMassEnv, act: Callable[[jax.Array], jax.Array], key: 
         return out.states, out.returns
 
     # With several devices each plays its own tasks to their end.
-    final, returns = per_device(play, (True,))(reset_batch(env, key, num_episodes))
+    final, returns = per_device(play, (True,))(states)
     out = Carry(final, returns, None)
     m = out.states.metrics
     return EvalMetrics(
