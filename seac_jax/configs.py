@@ -362,8 +362,10 @@ PRESETS: dict[tuple[str, str], Callable[[int], dict]] = {
     ),
     # PPO tuned for a 2-core CPU (see the README for measured runs). 80 M transitions: the rare
     # tasks that need a detour are learnt only as the learning rate falls, and a slower fall
-    # learns them better (docs/algorithms.md, "Where PPO fails").
-    ("default", "ppo"): lambda num_envs: dict(total_steps=80_000_000, lr_final_fraction=0.1, eval_every=2_097_152),
+    # learns them better; falling to 1% with ratio clipping 0.1 learns them better still
+    # (docs/algorithms.md, "Where PPO fails").
+    ("default", "ppo"): lambda num_envs: dict(total_steps=80_000_000, lr_final_fraction=0.01, clip_eps=0.1,
+                                              eval_every=2_097_152),
     # The paper gives no PPO hyperparameters: common defaults (lr 3e-4, 10 epochs of 32
     # minibatches, (256, 256) networks, constant learning rate).
     ("paper", "ppo"): lambda num_envs: dict(
