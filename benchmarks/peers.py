@@ -5,7 +5,9 @@ Brax's trainers get our default preset's settings where they have one (envs, net
 batch, learning rate, discount, reward scale, updates per step, rollout shape) so the
 comparison is of implementations, not of tuning. Their wrappers are Brax's own: its
 ``AutoResetWrapper`` restarts a finished env from the task it first drew (our trainers draw a
-fresh task), and its evaluation always runs the full 500 steps.
+fresh task), and its evaluation always runs the full 500 steps. Brax's PPO has no learning-rate
+decay: it trains at our initial rate throughout (ours falls to 1% of it), so its final success
+is not ours to compare; its time to 95% comes early, while both rates are near the initial one.
 """
 
 from __future__ import annotations
