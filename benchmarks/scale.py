@@ -94,12 +94,17 @@ def _process_worker(args) -> dict:
     from seac_jax.distributed import Cluster, start
 
     cluster = Cluster(args.coordinator, args.num_processes, args.process_id)
-    start(cluster, cpu_devices=1)
+    watch = start(cluster, cpu_devices=1)
     rows = []
-    for algo in args.algos:
-        rows.append(dict(algo=algo, layout=f"{args.num_processes} process(es) x 1 core",
-                         **chunk_rates(_config(algo, args.tiny), args.num_processes, chunks=args.chunks,
-                                       iterations=args.process_iterations)))
+    try:
+        for algo in args.algos:
+            rows.append(dict(algo=algo, layout=f"{args.num_processes} process(es) x 1 core",
+                             **chunk_rates(_config(algo, args.tiny), args.num_processes, chunks=args.chunks,
+                                           iterations=args.process_iterations)))
+    except Exception:
+        if watch is None:
+            raise
+        watch.failed()  # exits without finishing the watch, so the peers name this process
     return {"rows": rows}
 
 
