@@ -48,6 +48,11 @@ class Tasks(NamedTuple):
     goal: np.ndarray
     obstacle: np.ndarray
 
+    @classmethod
+    def of(cls, pipeline_state) -> Tasks:
+        """The tasks of a batch of reset pipeline states (arrays as they come)."""
+        return cls(pipeline_state.pos, pipeline_state.goal, pipeline_state.obstacle)
+
 
 def outcomes(policy: LoadedPolicy, episodes: int, seed: int) -> tuple[EvalMetrics, Tasks]:
     """Per-task outcomes (NumPy arrays) of deterministic episodes on fresh tasks drawn from
@@ -56,8 +61,7 @@ def outcomes(policy: LoadedPolicy, episodes: int, seed: int) -> tuple[EvalMetric
 
     def play(key):
         states = reset_batch(env, key, episodes)
-        first = states.pipeline_state
-        return play_episodes(env, policy.jax_act, states), Tasks(first.pos, first.goal, first.obstacle)
+        return play_episodes(env, policy.jax_act, states), Tasks.of(states.pipeline_state)
 
     return jax.tree.map(np.asarray, jax.jit(play)(jax.random.key(seed)))
 
@@ -109,8 +113,7 @@ def traces(policy: LoadedPolicy, count: int, seed: int) -> list[dict]:
         return nxt, (ps.pos, ps.last_duration, ps.last_force, nxt.done, s.done)
 
     _, (pos, dur, force, done, was_done) = jax.jit(lambda s: jax.lax.scan(body, s, None, max_steps))(states)
-    start = np.asarray(states.pipeline_state.pos)
-    goal, obstacle = np.asarray(states.pipeline_state.goal), np.asarray(states.pipeline_state.obstacle)
+    start, goal, obstacle = jax.tree.map(np.asarray, Tasks.of(states.pipeline_state))
     pos, dur, force, done, was_done = map(np.asarray, (pos, dur, force, done, was_done))
     p = env.params
     sizes = dict(world_half_size=p.world_half_size, goal_radius=p.goal_radius, obstacle_radius=p.obstacle_radius,

@@ -108,7 +108,7 @@ def test_evaluate_matches_a_hand_counted_case(tmp_path, capsys):
     assert result["mean_task_time"] == pytest.approx(500 * 0.01, rel=1e-4)
     assert result["mean_return"] == pytest.approx(float(np.mean(-500 * (distance + 1.0 + 0.01))), rel=1e-4)
     assert result["param_bytes"] == policy.load(path).param_bytes
-    # evaluate plays reset_batch's tasks of its seed (play_episodes; tests/test_evaluation.py checks run_episodes task by task).
+    # evaluate plays the tasks reset_batch draws from its seed (outcomes resets them itself).
     clearance = evaluate_module.path_clearance(*(np.asarray(x) for x in (tasks.pos, tasks.goal, tasks.obstacle)), 0.05)
     near = clearance < evaluate_module.NEAR_PATH_CLEARANCE
     assert result["near_path_tasks"] == pytest.approx(near.mean())
