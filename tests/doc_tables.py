@@ -21,6 +21,8 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+# The example report the README quotes (its headline table is generated from report.json).
+EXAMPLE_REPORT = "reports/2026-12-22-cpu2"
 
 
 # --------------------------------------------------------------------------- generated tables
@@ -154,12 +156,20 @@ def sweepable_list() -> str:
     return "\n".join(lines)
 
 
+def report_summary() -> str:
+    """The README's headline table, from the example report's report.json."""
+    from benchmarks.report.tables import summary_table
+
+    return summary_table(json.loads((REPO / EXAMPLE_REPORT / "report.json").read_text()))
+
+
 GENERATED = {
     ("docs/env.md", "env-params"): env_params_table,
     ("docs/algorithms.md", "sac-config"): lambda: config_table("seac"),
     ("docs/algorithms.md", "ppo-config"): lambda: config_table("ppo"),
     ("docs/cli.md", "run-options"): run_options_table,
     ("docs/cli.md", "sweepable-fields"): sweepable_list,
+    ("README.md", "report-summary"): report_summary,
 }
 
 

@@ -88,6 +88,33 @@ def results_table(data: dict) -> str:
     )
 
 
+def summary_table(data: dict) -> str:
+    """The headline table (README): quality beside the paper, and time to 95% success beside Brax's trainer."""
+    rows = main_table(data)
+    few, many = task_counts(data)
+    brax_to_95 = {}
+    for name, run in data.get("peers", {}).items():
+        brax_to_95[PEER_ALGOS.get(name)] = first_reaching(run["curve"], 0.95)
+    seeds = len(data["settings"]["seeds"])
+    pct = lambda x: _fmt(100 * x, 4, "%")  # noqa: E731
+    return _markdown(
+        ["", *[LABELS[r["algo"]] for r in rows]],
+        [
+            [f"success / crash ({many} tasks)", *[f"{pct(r['success_rate'])} / {pct(r['crash_rate'])}" for r in rows]],
+            ["mean return (paper)", *[f"{_fmt(r['mean_return'], 3)}" + (f" ({_fmt(r['paper_return'])})" if r["paper_return"] else "")
+                                      for r in rows]],
+            ["median / mean control steps (paper median)",
+             *[f"{_fmt(r['median_control_steps'])} / {_fmt(r['mean_control_steps'], 3)}"
+               + (f" ({_fmt(r['paper_median_steps'])})" if r["paper_median_steps"] else "") for r in rows]],
+            ["mean task time (paper)", *[_fmt(r["mean_task_time"], 3, " s") + (f" ({_fmt(r['paper_task_time'], 2)})" if r["paper_task_time"] else "")
+                                         for r in rows]],
+            ["wall time to 95% success (seeds' mean)", *[_fmt(data["algorithms"][r["algo"]]["time_to"].get("0.95"), 3, " s") for r in rows]],
+            ["Brax's trainer on the same env, to 95% (1 seed)", *[_fmt(brax_to_95.get(r["algo"]), 3, " s") for r in rows]],
+            [f"training wall time, {seeds} seed{'s' if seeds > 1 else ''} vmapped", *[_fmt(r["train_wall_s"], 3, " s") for r in rows]],
+        ],
+    )
+
+
 def _markdown(headers: list[str], rows: list[list[str]]) -> str:
     lines = ["| " + " | ".join(headers) + " |", "| " + " | ".join(["---"] + ["---:"] * (len(headers) - 1)) + " |"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
