@@ -88,6 +88,19 @@ def test_every_table_entry_is_produced_and_finite(tiny_report):
         assert all(cell != "-" for cell in row[:3]), row
 
 
+def test_the_readme_summary_quotes_the_reports_own_cells(tiny_report):
+    # The README's headline table (tests/doc_tables.py) is made from report.json: its cells
+    # are the report's results and time-to-solve cells, per algorithm, in the same order.
+    data = json.loads((tiny_report / "report.json").read_text())
+    summary = _tables(tables.summary_table(data))[0]
+    results, time_to_solve = _tables((tiny_report / "report.md").read_text())[:2]
+    assert len(summary) == 7 and all(len(r) == 1 + len(labels.ALGOS) for r in summary)
+    for column in range(1, 1 + len(labels.ALGOS)):
+        assert summary[0][column] == f"{results[0][column]} / {results[1][column]}"  # success / crash
+        assert summary[6][column] == results[13][column]  # training wall time
+        assert summary[4][column] == time_to_solve[column - 1][2]  # ours, to 95%
+
+
 def test_the_benchmarks_and_peers_write_complete_finite_rows(tiny_report):
     # The report's throughput stage runs the two benchmark scripts (the env one in a fresh
     # process, one JAX device per core) and its peers stage Brax's own SAC and PPO
