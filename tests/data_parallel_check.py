@@ -47,7 +47,10 @@ def main(devices: int, out: str, run_dir: str) -> None:
     for algo in ("seac", "eppo"):
         config = tiny_config(algo)
         one, history_one = train(config, devices=1)
-        many, history_many = train(config, devices=devices)
+        # SEAC's run on the mesh also writes the checkpoint that is restored below.
+        many, history_many = train(config, devices=devices, run_dir=run_dir if algo == "seac" else None)
+        if algo == "seac":
+            saved = many
         results[algo] = difference(one, many) | {
             "split": split_over(many, devices),
             "params_replicated": all(x.sharding.is_fully_replicated for x in jax.tree.leaves(many.actor_params)),
@@ -60,8 +63,7 @@ def main(devices: int, out: str, run_dir: str) -> None:
     results["members_over_devices"] = difference(stacked, by_member) | {
         "member_per_device": all(len(x.sharding.device_set) == devices for x in jax.tree.leaves(by_member.actor_params))}
     # A checkpoint holds the whole state whatever the layout: restored in this process
-    # without a mesh it is the 4-device run's final state, byte for byte.
-    saved, _ = train(config, devices=devices, run_dir=run_dir)
+    # without a mesh it is the N-device run's final state, byte for byte.
     _, restored, _ = load_checkpoint(run_dir, report=lambda _: None)
     results["checkpoint"] = difference(saved, restored)
     with open(out, "w") as f:
