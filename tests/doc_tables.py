@@ -1,6 +1,7 @@
 """The doc tables generated from the code (EnvParams' fields, the configs' fields, the run
-options, the sweepable fields): ``python -m tests.doc_tables --write`` rewrites them in place;
-``tests/test_doc_tables.py`` fails when a page's table differs from the code."""
+options, the sweepable fields) and from the example report (the README's headline table):
+``python -m tests.doc_tables --write`` rewrites them in place; ``tests/test_doc_tables.py``
+fails when a page's table differs from its source."""
 
 from __future__ import annotations
 

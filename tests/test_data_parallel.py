@@ -98,7 +98,7 @@ def test_bad_device_and_process_flags_exit_2_naming_the_value(flags, needle, tmp
 
 # In a process of its own: compiled beside the slow session's other programs, the mesh
 # programs were followed by a segfault in XLA's executable serialization (twice, in CI).
-@pytest.mark.slow  # ~4 min: compiles every program again for 2 devices
+@pytest.mark.slow  # ~5 min: compiles every program again for 2 devices
 def test_two_devices_train_as_one_within_tolerance(tmp_path):
     out = tmp_path / "out.json"
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")

@@ -90,15 +90,22 @@ def test_every_table_entry_is_produced_and_finite(tiny_report):
 
 def test_the_readme_summary_quotes_the_reports_own_cells(tiny_report):
     # The README's headline table (tests/doc_tables.py) is made from report.json: its cells
-    # are the report's results and time-to-solve cells, per algorithm, in the same order.
+    # are the report's own results, time-to-solve and peer cells, per algorithm, and each
+    # Brax trainer's time lands in the column of the algorithm it is compared with.
     data = json.loads((tiny_report / "report.json").read_text())
     summary = _tables(tables.summary_table(data))[0]
-    results, time_to_solve = _tables((tiny_report / "report.md").read_text())[:2]
-    assert len(summary) == 7 and all(len(r) == 1 + len(labels.ALGOS) for r in summary)
-    for column in range(1, 1 + len(labels.ALGOS)):
+    drawn = _tables((tiny_report / "report.md").read_text())
+    results, time_to_solve = drawn[:2]
+    peer_rows = next(t for t in drawn if any(row[0].startswith("brax") and len(row) == 11 for row in t))
+    columns = {labels.LABELS[algo]: 1 + i for i, algo in enumerate(labels.ALGOS)}
+    assert len(summary) == 7 and all(len(r) == 1 + len(columns) for r in summary)
+    for column in columns.values():
         assert summary[0][column] == f"{results[0][column]} / {results[1][column]}"  # success / crash
         assert summary[6][column] == results[13][column]  # training wall time
         assert summary[4][column] == time_to_solve[column - 1][2]  # ours, to 95%
+    brax = {row[1]: row[8] for row in peer_rows if row[0].startswith("brax")}  # vs ours -> peer to 95%
+    assert len(brax) == len(peers.TINY_VARIANTS)
+    assert {label: summary[5][column] for label, column in columns.items()} == {label: brax.get(label, "-") for label in columns}
 
 
 def test_the_benchmarks_and_peers_write_complete_finite_rows(tiny_report):

@@ -61,6 +61,16 @@ def main_table(data: dict) -> list[dict]:
     return rows
 
 
+def _success_cell(row: dict) -> str:
+    """A results row's success rate as the tables show it."""
+    return _fmt(100 * row["success_rate"], 4, "%")
+
+
+def _crash_cell(row: dict) -> str:
+    """A results row's crash rate as the tables show it."""
+    return _fmt(100 * row["crash_rate"], 3, "%")
+
+
 def results_table(data: dict) -> str:
     """The results table: ours on the many tasks (mean over seeds) beside the paper's numbers."""
     rows = main_table(data)
@@ -68,8 +78,8 @@ def results_table(data: dict) -> str:
     return _markdown(
         ["", *[LABELS[r["algo"]] for r in rows]],
         [
-            [f"success ({many} tasks)", *[_fmt(100 * r["success_rate"], 4, "%") for r in rows]],
-            ["crash", *[_fmt(100 * r["crash_rate"], 3, "%") for r in rows]],
+            [f"success ({many} tasks)", *[_success_cell(r) for r in rows]],
+            ["crash", *[_crash_cell(r) for r in rows]],
             ["time-out", *[_fmt(100 * r["timeout_rate"], 3, "%") for r in rows]],
             ["mean return (paper)", *[f"{_fmt(r['mean_return'], 4)} ({_fmt(r['paper_return'])})" for r in rows]],
             [f"median control steps, {many} / {few} tasks (paper, 100)",
@@ -91,16 +101,13 @@ def results_table(data: dict) -> str:
 def summary_table(data: dict) -> str:
     """The headline table (README): quality beside the paper, and time to 95% success beside Brax's trainer."""
     rows = main_table(data)
-    few, many = task_counts(data)
-    brax_to_95 = {}
-    for name, run in data.get("peers", {}).items():
-        brax_to_95[PEER_ALGOS.get(name)] = first_reaching(run["curve"], 0.95)
+    _, many = task_counts(data)
+    brax_to_95 = {PEER_ALGOS[name]: first_reaching(run["curve"], 0.95) for name, run in data.get("peers", {}).items()}
     seeds = len(data["settings"]["seeds"])
-    pct = lambda x: _fmt(100 * x, 4, "%")  # noqa: E731
     return _markdown(
         ["", *[LABELS[r["algo"]] for r in rows]],
         [
-            [f"success / crash ({many} tasks)", *[f"{pct(r['success_rate'])} / {pct(r['crash_rate'])}" for r in rows]],
+            [f"success / crash ({many} tasks)", *[f"{_success_cell(r)} / {_crash_cell(r)}" for r in rows]],
             ["mean return (paper)", *[f"{_fmt(r['mean_return'], 3)}" + (f" ({_fmt(r['paper_return'])})" if r["paper_return"] else "")
                                       for r in rows]],
             ["median / mean control steps (paper median)",
