@@ -98,6 +98,11 @@ def results_table(data: dict) -> str:
     )
 
 
+def _paper(value, digits: int = 3) -> str:
+    """The paper's number in brackets after ours, or nothing where the paper has none."""
+    return f" ({_fmt(value, digits)})" if value else ""
+
+
 def summary_table(data: dict) -> str:
     """The headline table (README): quality beside the paper, and time to 95% success beside Brax's trainer."""
     rows = main_table(data)
@@ -108,13 +113,10 @@ def summary_table(data: dict) -> str:
         ["", *[LABELS[r["algo"]] for r in rows]],
         [
             [f"success / crash ({many} tasks)", *[f"{_success_cell(r)} / {_crash_cell(r)}" for r in rows]],
-            ["mean return (paper)", *[f"{_fmt(r['mean_return'], 3)}" + (f" ({_fmt(r['paper_return'])})" if r["paper_return"] else "")
-                                      for r in rows]],
+            ["mean return (paper)", *[_fmt(r["mean_return"], 3) + _paper(r["paper_return"]) for r in rows]],
             ["median / mean control steps (paper median)",
-             *[f"{_fmt(r['median_control_steps'])} / {_fmt(r['mean_control_steps'], 3)}"
-               + (f" ({_fmt(r['paper_median_steps'])})" if r["paper_median_steps"] else "") for r in rows]],
-            ["mean task time (paper)", *[_fmt(r["mean_task_time"], 3, " s") + (f" ({_fmt(r['paper_task_time'], 2)})" if r["paper_task_time"] else "")
-                                         for r in rows]],
+             *[f"{_fmt(r['median_control_steps'])} / {_fmt(r['mean_control_steps'], 3)}" + _paper(r["paper_median_steps"]) for r in rows]],
+            ["mean task time (paper)", *[_fmt(r["mean_task_time"], 3, " s") + _paper(r["paper_task_time"], 2) for r in rows]],
             ["wall time to 95% success (seeds' mean)", *[_fmt(data["algorithms"][r["algo"]]["time_to"].get("0.95"), 3, " s") for r in rows]],
             ["Brax's trainer on the same env, to 95% (1 seed)", *[_fmt(brax_to_95.get(r["algo"]), 3, " s") for r in rows]],
             [f"training wall time, {seeds} seed{'s' if seeds > 1 else ''} vmapped", *[_fmt(r["train_wall_s"], 3, " s") for r in rows]],
