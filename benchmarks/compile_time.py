@@ -16,12 +16,11 @@ taken before its evaluation runs, so the first line's excludes the evaluation's 
 from __future__ import annotations
 
 import argparse
-import json
-import subprocess
 import sys
 import tempfile
 import time
 
+from benchmarks.fresh_process import call_in_fresh_process
 from benchmarks.results_io import write_result
 
 ALGOS = ("seac", "sac", "ppo", "eppo")
@@ -78,19 +77,6 @@ def first_evaluation_in_process(algo: str, cache_dir: str) -> dict:
             "env_steps": history[0]["env_steps"]}
 
 
-def measure(function: str, algo: str, cache_dir: str) -> dict:
-    """Run ``function`` (a function of this module) in a fresh interpreter; its result."""
-    code = (
-        f"import json, sys; from benchmarks.compile_time import {function}; "
-        f"print('RESULT', json.dumps({function}({algo!r}, {cache_dir!r})))"
-    )
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        raise RuntimeError(f"compile_time for {algo} failed:\n{done.stderr[-3000:]}")
-    line = next(x for x in done.stdout.splitlines() if x.startswith("RESULT "))
-    return json.loads(line[len("RESULT "):])
-
-
 def main(argv=None) -> dict:
     """Measure every requested algorithm cold and warm; write the JSON result."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -100,11 +86,11 @@ def main(argv=None) -> dict:
     result = {}
     for algo in args.algos:
         with tempfile.TemporaryDirectory() as cache_dir:
-            cold = measure("measure_in_process", algo, cache_dir)
-            warm = measure("measure_in_process", algo, cache_dir)
+            cold = call_in_fresh_process("benchmarks.compile_time", "measure_in_process", algo, cache_dir)
+            warm = call_in_fresh_process("benchmarks.compile_time", "measure_in_process", algo, cache_dir)
         with tempfile.TemporaryDirectory() as cache_dir:
-            cold |= measure("first_evaluation_in_process", algo, cache_dir)
-            warm |= measure("first_evaluation_in_process", algo, cache_dir)
+            cold |= call_in_fresh_process("benchmarks.compile_time", "first_evaluation_in_process", algo, cache_dir)
+            warm |= call_in_fresh_process("benchmarks.compile_time", "first_evaluation_in_process", algo, cache_dir)
         result[algo] = {"cold": cold, "warm": warm}
         print(algo, f"programs one after another: cold {cold['all_s']:.1f} s, warm {warm['all_s']:.1f} s; "
               f"train() to its first evaluation: cold {cold['first_eval_s']:.1f} s, warm {warm['first_eval_s']:.1f} s",

@@ -35,12 +35,16 @@ def our_algo(kind: str, elastic: bool) -> str:
     return {("sac", False): "sac", ("sac", True): "seac", ("ppo", False): "ppo", ("ppo", True): "eppo"}[kind, elastic]
 
 
-class _Budget(Exception):
-    """Raised from Brax's progress callback to stop a run at its wall-clock budget."""
+class _Stop(Exception):
+    """Raised from Brax's progress callback to stop a run (its budget spent, or its success level reached)."""
 
 
-def _brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | None,
-              progress: Callable[[str], None] | None, small: bool) -> dict:
+def brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | None = None,
+             progress: Callable[[str], None] | None = None, small: bool = False, seed: int = 0,
+             until_success: float | None = None) -> dict:
+    """One Brax trainer (``kind`` sac or ppo, at 5 Hz or ``elastic``) on PointMassEnv, with our
+    default preset's settings (``small``: a smoke test's); stops at the first evaluation after
+    ``budget_s`` or, with ``until_success``, at the first whose success rate reaches it."""
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as ppo
     from brax.training.agents.sac import networks as sac_networks
@@ -104,15 +108,19 @@ def _brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | No
         if progress is not None:
             progress(f"{name}: {point['env_steps']:>10,} steps  {point['wall_time']:6.0f} s  success {point['success_rate']:.3f}")
         if point["wall_time"] > budget_s:
-            raise _Budget
+            stopped.append("budget")
+            raise _Stop
+        if until_success is not None and point["success_rate"] >= until_success:
+            stopped.append("success")
+            raise _Stop
 
-    stopped = False
+    stopped: list[str] = []
     # Brax's wrappers mix int32 and float32; allow it inside Brax's code only.
     with jax.numpy_dtype_promotion("standard"), jax.numpy_rank_promotion("allow"):
         try:
-            trainer(environment=env, progress_fn=on_eval, seed=0, **kwargs)
-        except _Budget:
-            stopped = True
+            trainer(environment=env, progress_fn=on_eval, seed=seed, **kwargs)
+        except _Stop:
+            pass
     wall = time.perf_counter() - start
     trained_steps = curve[-1]["env_steps"] if curve else 0
     return {
@@ -120,7 +128,7 @@ def _brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | No
         "settings": {k: v for k, v in kwargs.items() if k != "network_factory"} | {"hidden": list(cfg.actor_widths)},
         "curve": curve,
         "wall_s": wall,
-        "stopped_by_budget": stopped,
+        "stopped_by_budget": stopped == ["budget"],
         "env_steps": trained_steps,
         # Over the whole run, evaluations and compilation included (as for ours).
         "env_steps_per_s": trained_steps / wall if wall > 0 else float("nan"),
@@ -142,7 +150,7 @@ def brax_trainers(budget_s: float, progress=None, tiny: bool = False, num_timest
     ``tiny``), each capped at budget_s."""
     out = {}
     for kind, elastic in TINY_VARIANTS if tiny else VARIANTS:
-        run = _brax_run(kind, elastic, budget_s, num_timesteps, progress, tiny)
+        run = brax_run(kind, elastic, budget_s, num_timesteps, progress, tiny)
         out[run["name"]] = run
     return out
 

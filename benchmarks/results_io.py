@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import subprocess
 
 import jax
 
@@ -19,9 +20,27 @@ def machine_info() -> dict:
     )
 
 
-def write_result(path: str, result: dict) -> dict:
-    """Write ``result`` plus machine_info() as indented JSON at ``path``; returns what was written."""
-    full = {**result, **machine_info()}
+def code_version() -> dict:
+    """The commit the repository is at and whether its tracked files had changes (None for
+    each outside a git checkout), so a result names the code that made it."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+    def git(*args: str) -> str | None:
+        try:
+            done = subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=True, timeout=30)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return done.stdout.strip()
+
+    commit = git("rev-parse", "HEAD")
+    changes = git("status", "--porcelain", "--untracked-files=no") if commit else None
+    return {"commit": commit, "changed": None if changes is None else bool(changes)}
+
+
+def write_result(path: str, result: dict, code: dict | None = None) -> dict:
+    """Write ``result`` plus machine_info() and the code's version (``code``, taken when the
+    benchmark started; code_version() now if None) as indented JSON at ``path``; returns what was written."""
+    full = {**result, **machine_info(), "code": code if code is not None else code_version()}
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
     with open(path, "w") as f:
         json.dump(full, f, indent=2)

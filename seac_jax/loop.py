@@ -97,6 +97,7 @@ def train(
     seeds: Sequence[int] | None = None,
     sweep: Sweep | None = None,
     budget_s: float | None = None,
+    until_success: float | None = None,
     sinks: Sequence[Sink] = (),
     compilation_cache: bool = True,
     devices: int = 1,
@@ -114,21 +115,24 @@ def train(
     the newest good checkpoint in ``run_dir`` and ends bit-identical to a run never
     interrupted. A ``run_dir`` that already holds a run raises FileExistsError unless
     ``resume`` or ``overwrite``. ``budget_s`` stops at the first evaluation after that many
-    seconds (the history then ends before the plan's last env step). Programs are loaded
+    seconds (the history then ends before the plan's last env step), ``until_success`` at the
+    first evaluation whose success rate (every member's) is at least that. Programs are loaded
     from and saved to JAX's persistent compilation cache (``seac_jax.compilation_cache``)
     unless ``compilation_cache`` is False. ``devices`` > 1 trains data-parallel over the
     first that many of ``jax.devices()`` (``seac_jax.data_parallel``).
     """
     config.validate()
+    if until_success is not None and not 0.0 < until_success <= 1.0:
+        raise ValueError(f"until_success={until_success!r} must be a success rate in (0, 1], or None")
     report = report or (lambda text: print(text, file=sys.stderr))
     claimed = claim(run_dir, report) if run_dir is not None and is_primary() else contextlib.nullcontext()
     with claimed:
         return _train(config, run_dir, progress, log, checkpoint_every, keep, resume, report, overwrite, seeds, sweep,
-                      budget_s, sinks, compilation_cache, devices)
+                      budget_s, until_success, sinks, compilation_cache, devices)
 
 
 def _train(config, run_dir, progress, log, checkpoint_every, keep, resume, report, overwrite, seeds, sweep, budget_s,
-           sinks, compilation_cache, devices):
+           until_success, sinks, compilation_cache, devices):
     """``train``'s work, the run dir claimed."""
     if run_dir is not None and not resume and holds_run(run_dir):
         if not overwrite:
@@ -272,6 +276,8 @@ def _train(config, run_dir, progress, log, checkpoint_every, keep, resume, repor
             ):
                 saved_at = save()
             if budget_s is not None and time.perf_counter() - start > budget_s:
+                break
+            if until_success is not None and np.min(line["eval"]["success_rate"]) >= until_success:
                 break
             if stop and done < plan.iterations:
                 if checkpointer is not None:

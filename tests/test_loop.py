@@ -1,4 +1,4 @@
-"""The training loop: sinks see every line, a time budget stops at an evaluation, programs
+"""The training loop: sinks see every line, a time budget or a success level stops at an evaluation, programs
 are built once per config, and seeds vmapped in one program train as each seed alone."""
 
 from __future__ import annotations
@@ -43,6 +43,20 @@ def test_sinks_see_every_line_and_a_budget_stops_at_an_evaluation():
     assert programs_for(config) is programs_for(dataclasses.replace(config, seed=9))
     _, short = train(dataclasses.replace(config, seed=9), budget_s=0.0, checkpoint_every=None)
     assert [line["env_steps"] for line in short] == steps[:1]
+
+
+def test_until_success_stops_at_the_first_evaluation_that_reaches_it():
+    config = tiny_config("seac")
+    # A goal disc wider than the arena: every episode ends at the goal at its first step.
+    easy = dataclasses.replace(config, env=dataclasses.replace(config.env, goal_radius=3.0))
+    _, full = train(easy, checkpoint_every=None)
+    _, history = train(easy, until_success=1.0, checkpoint_every=None)
+    assert len(full) == step_plan(config).chunks > 1
+    assert [line["eval"]["success_rate"] for line in full] == [1.0] * len(full)
+    assert [line["env_steps"] for line in history] == [full[0]["env_steps"]]
+    for bad in (0.0, 1.5, float("nan")):
+        with pytest.raises(ValueError, match=f"until_success={bad!r} must be a success rate in"):
+            train(config, until_success=bad, checkpoint_every=None)
 
 
 @pytest.mark.slow  # ~100 s: compiles the vmapped programs

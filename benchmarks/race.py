@@ -1,0 +1,129 @@
+"""Time to a success level, ours against Brax's trainer on the same env, one seed each on equal terms.
+
+    python -m benchmarks.race [--algos seac sac eppo ppo] [--seeds 0] [--level 0.95]
+                              [--budget-minutes 5] [--out results/race.json] [--tiny]
+
+The report's side-by-side run is not a race: ours trains all its seeds vmapped in one program
+(twice the work per second with two seeds) and evaluates PPO every 2 M env steps, Brax's
+trainer one seed every ~229 k. Here each trainer runs one seed in a fresh interpreter with
+nothing compiled (Brax's and ours alike; ours with an empty persistent compilation cache,
+then once more with the cache that run filled, as a user's second run finds it), evaluates
+1 000 fresh tasks at the same env steps (ours with ``eval_every`` set to the spacing of
+Brax's evaluations, taken from its run), and stops at its first evaluation at or above the
+level, or at its first one after the budget. A time is seconds from the trainer's call to
+the moment that evaluation's result is known: compilation and every earlier evaluation
+included, interpreter start and imports not.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from benchmarks import peers
+from benchmarks.fresh_process import call_in_fresh_process
+from benchmarks.results_io import code_version, write_result
+from seac_jax.learning_curve import first_reaching
+
+ALGOS = ("seac", "sac", "eppo", "ppo")
+# Brax's (trainer, elastic) for each algorithm of ours.
+VARIANT = {peers.our_algo(*variant): variant for variant in peers.VARIANTS}
+LEGS = ("brax", "ours_cold", "ours_warm")
+
+
+def ours_in_process(algo: str, seed: int, level: float, budget_s: float, eval_every: int | None,
+                    cache_dir: str, tiny: bool) -> dict:
+    """Our trainer on ``algo``'s default preset (``tiny``: a smoke test's) until ``level``; its curve."""
+    from benchmarks.smoke import tiny_training
+    from seac_jax.compilation_cache import enable
+    from seac_jax.configs import default_preset
+    from seac_jax.loop import train
+
+    enable(cache_dir)
+    overrides = tiny_training(algo) if tiny else {}
+    if eval_every is not None and not tiny:
+        overrides["eval_every"] = eval_every
+    config = default_preset(algo, seed=seed, **overrides)
+    curve: list[dict] = []
+    start = time.perf_counter()
+
+    def log(line: dict) -> None:
+        ev = line["eval"]
+        curve.append({"env_steps": line["env_steps"], "wall_time": time.perf_counter() - start,
+                      **{k: ev[k] for k in ("success_rate", "mean_return", "mean_control_steps", "mean_task_time")}})
+        print(f"ours {algo}: {line['env_steps']:>10,} steps  {curve[-1]['wall_time']:6.1f} s  "
+              f"success {ev['success_rate']:.3f}", file=sys.stderr, flush=True)
+
+    train(config, log=log, until_success=level, budget_s=budget_s, checkpoint_every=None, compilation_cache=False)
+    return {"curve": curve, "wall_s": time.perf_counter() - start, "eval_every": config.eval_every}
+
+
+def brax_in_process(algo: str, seed: int, level: float, budget_s: float, tiny: bool) -> dict:
+    """Brax's trainer set beside ``algo`` (``peers.brax_run``) until ``level``; its run."""
+    kind, elastic = VARIANT[algo]
+    return peers.brax_run(kind, elastic, budget_s, num_timesteps=4096 if tiny else None, small=tiny, seed=seed,
+                          until_success=level, progress=lambda text: print(text, file=sys.stderr, flush=True))
+
+
+def eval_spacing(curve: list[dict]) -> int | None:
+    """The env steps between a run's evaluations after its first training one (median)."""
+    steps = [p["env_steps"] for p in curve if p["env_steps"] > 0]
+    return int(np.median(np.diff(steps))) if len(steps) > 1 else None
+
+
+def outcome(curve: list[dict], level: float) -> dict:
+    """When a curve first reached ``level``: wall seconds and env steps (None if never), and its evaluations."""
+    return {"time_to_level": first_reaching(curve, level), "steps_to_level": first_reaching(curve, level, at="env_steps"),
+            "first_eval_s": curve[0]["wall_time"] if curve else None, "evaluations": len(curve),
+            "last_success": curve[-1]["success_rate"] if curve else None}
+
+
+def race(algo: str, seed: int, level: float, budget_s: float, tiny: bool) -> dict:
+    """Brax's run, then ours cold and warm at Brax's evaluation spacing, each in a fresh process."""
+    print(f"== {algo}, seed {seed}: Brax's trainer", file=sys.stderr, flush=True)
+    runs = {"brax": call_in_fresh_process("benchmarks.race", "brax_in_process", algo, seed, level, budget_s, tiny)}
+    spacing = eval_spacing(runs["brax"]["curve"])
+    with tempfile.TemporaryDirectory() as cache_dir:
+        for leg in ("ours_cold", "ours_warm"):
+            print(f"== {algo}, seed {seed}: ours, {leg[5:]} compilation cache", file=sys.stderr, flush=True)
+            runs[leg] = call_in_fresh_process("benchmarks.race", "ours_in_process", algo, seed, level, budget_s,
+                                              spacing, cache_dir, tiny)
+    return {"algo": algo, "seed": seed, "brax_name": peers.run_name(*VARIANT[algo]), "eval_every": spacing,
+            **{leg: outcome(runs[leg]["curve"], level) for leg in LEGS},
+            "curves": {leg: runs[leg]["curve"] for leg in LEGS}}
+
+
+def main(argv=None) -> dict:
+    """Race every requested algorithm and seed; write the JSON result."""
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.race", description=__doc__.splitlines()[0])
+    parser.add_argument("--algos", nargs="+", default=list(ALGOS), choices=ALGOS)
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0], help="seeds, each raced alone (default 0)")
+    parser.add_argument("--level", type=float, default=0.95, help="the success rate to reach, in (0, 1] (default 0.95)")
+    parser.add_argument("--budget-minutes", type=float, default=5.0,
+                        help="each run stops at its first evaluation after this many minutes (default 5)")
+    parser.add_argument("--tiny", action="store_true", help="the smoke-test size of ours and Brax's (a test of the race)")
+    parser.add_argument("--out", default="results/race.json")
+    args = parser.parse_args(argv)
+    if not 0.0 < args.level <= 1.0:
+        parser.error(f"--level={args.level} must be a success rate in (0, 1]")
+    if not args.budget_minutes > 0:
+        parser.error(f"--budget-minutes={args.budget_minutes} must be > 0")
+    code = code_version()  # the code the race starts with (files may change while it runs)
+    rows = [race(algo, seed, args.level, args.budget_minutes * 60, args.tiny) for algo in args.algos for seed in args.seeds]
+    for r in rows:
+        times = "  ".join(f"{leg} {_seconds(r[leg]['time_to_level'])}" for leg in LEGS)
+        print(f"{r['algo']:5s} seed {r['seed']}: to {args.level:.0%}: {times}", file=sys.stderr)
+    return write_result(args.out, {"benchmark": "race", "level": args.level, "budget_s": args.budget_minutes * 60,
+                                   "tiny": args.tiny, "rows": rows}, code)
+
+
+def _seconds(value: float | None) -> str:
+    return "not reached" if value is None else f"{value:.1f} s"
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,54 @@
+"""The race to a success level (benchmarks.race): how it reads curves, the fresh process it
+runs each trainer in, and the code version its result names."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from benchmarks import race
+from benchmarks.fresh_process import call_in_fresh_process
+from benchmarks.results_io import code_version
+
+
+def _curve(steps, success):
+    return [{"env_steps": s, "wall_time": 10.0 + i, "success_rate": r} for i, (s, r) in enumerate(zip(steps, success))]
+
+
+def test_the_spacing_of_evaluations_leaves_out_the_one_before_training():
+    # Brax evaluates once at step 0, then every 229 376 steps; ours is set to that spacing.
+    brax = _curve([0, 229_376, 458_752, 688_128, 917_504], [0.0, 0.1, 0.5, 0.9, 0.96])
+    assert race.eval_spacing(brax) == 229_376
+    assert race.eval_spacing(_curve([112_640, 215_040], [0.2, 0.3])) == 102_400
+    assert race.eval_spacing(_curve([0, 4096], [0.0, 0.0])) is None  # one training evaluation: no spacing
+
+
+def test_an_outcome_is_the_first_evaluation_at_or_above_the_level():
+    curve = _curve([229_376, 458_752, 688_128], [0.94, 0.95, 0.97])
+    assert race.outcome(curve, 0.95) == {"time_to_level": 11.0, "steps_to_level": 458_752, "first_eval_s": 10.0,
+                                         "evaluations": 3, "last_success": 0.97}
+    never = race.outcome(curve, 0.99)
+    assert never["time_to_level"] is None and never["steps_to_level"] is None and never["last_success"] == 0.97
+
+
+def test_a_fresh_process_returns_the_functions_result_and_names_a_failed_call():
+    from seac_jax.compilation_cache import host_cpu
+
+    assert call_in_fresh_process("seac_jax.compilation_cache", "host_cpu") == host_cpu()
+    with pytest.raises(RuntimeError, match=re.escape("seac_jax.compilation_cache.no_such_function() failed")):
+        call_in_fresh_process("seac_jax.compilation_cache", "no_such_function")
+
+
+def test_a_result_names_the_commit_it_was_measured_on():
+    version = code_version()
+    assert re.fullmatch(r"[0-9a-f]{40}", version["commit"]) and isinstance(version["changed"], bool)
+
+
+@pytest.mark.parametrize("argv, message", [(["--level", "0"], "--level=0.0 must be a success rate in"),
+                                           (["--level", "1.5"], "--level=1.5 must be a success rate in"),
+                                           (["--budget-minutes", "0"], "--budget-minutes=0.0 must be > 0")])
+def test_bad_race_flags_are_refused_naming_the_value(argv, message, capsys):
+    with pytest.raises(SystemExit):
+        race.main(argv)
+    assert message in capsys.readouterr().err
