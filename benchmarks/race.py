@@ -76,9 +76,11 @@ def eval_spacing(curve: list[dict]) -> int | None:
 
 
 def outcome(curve: list[dict], level: float) -> dict:
-    """When a curve first reached ``level``: wall seconds and env steps (None if never), and its evaluations."""
+    """When a curve first reached ``level``: wall seconds and env steps (None if never), when its
+    first evaluation after some training came (Brax's trainer also evaluates before any), and its evaluations."""
+    trained = [p for p in curve if p["env_steps"] > 0]
     return {"time_to_level": first_reaching(curve, level), "steps_to_level": first_reaching(curve, level, at="env_steps"),
-            "first_eval_s": curve[0]["wall_time"] if curve else None, "evaluations": len(curve),
+            "first_eval_s": trained[0]["wall_time"] if trained else None, "evaluations": len(curve),
             "last_success": curve[-1]["success_rate"] if curve else None}
 
 

@@ -361,6 +361,8 @@ def tiny_flags(argv: list[str], workdir: Path) -> tuple[list[str], list[str]]:
         return [], TINY_TRAIN_THROUGHPUT + ([] if "--algos" in argv else ["--algos", "sac", "eppo"])
     if module == "benchmarks.compile_time":
         return [], ([] if "--algos" in argv else ["--algos", "seac"])  # no smaller switch: one algorithm
+    if module == "benchmarks.race":
+        return [], ["--tiny"]
     if module == "benchmarks.resume_check":
         train = TINY_SAC if (_flag_value(argv, "--algo") or "seac") in ("seac", "sac") else TINY_PPO
         return TINY_RESUME_CHECK, ([] if "--extra" in argv else ["--extra"]) + train

@@ -25,9 +25,9 @@ def test_the_spacing_of_evaluations_leaves_out_the_one_before_training():
 
 
 def test_an_outcome_is_the_first_evaluation_at_or_above_the_level():
-    curve = _curve([229_376, 458_752, 688_128], [0.94, 0.95, 0.97])
-    assert race.outcome(curve, 0.95) == {"time_to_level": 11.0, "steps_to_level": 458_752, "first_eval_s": 10.0,
-                                         "evaluations": 3, "last_success": 0.97}
+    curve = _curve([0, 229_376, 458_752, 688_128], [0.0, 0.94, 0.95, 0.97])
+    assert race.outcome(curve, 0.95) == {"time_to_level": 12.0, "steps_to_level": 458_752, "first_eval_s": 11.0,
+                                         "evaluations": 4, "last_success": 0.97}
     never = race.outcome(curve, 0.99)
     assert never["time_to_level"] is None and never["steps_to_level"] is None and never["last_success"] == 0.97
 

@@ -70,9 +70,10 @@ def test_every_table_entry_is_produced_and_finite(tiny_report):
     assert all(r["env_steps_per_s"] > 0 and r["updates_per_s"] > 0 for r in scale) and scale[0]["env_steps_ratio"] == 1.0
 
     drawn = _tables((tiny_report / "report.md").read_text())
-    # results, time to solve, peers, env throughput, train throughput, scale
-    assert len(drawn) == 6, [len(t) for t in drawn]
-    results, time_to_solve, peer_rows, env_rows, train_rows, scale_rows = drawn
+    # results, time to solve, the race, peers, env throughput, train throughput, scale
+    assert len(drawn) == 7, [len(t) for t in drawn]
+    results, time_to_solve, race_rows, peer_rows, env_rows, train_rows, scale_rows = drawn
+    assert [row[0] for row in race_rows] == [labels.LABELS["ppo"]] and all(len(r) == 10 for r in race_rows)
     assert len(scale_rows) == len(scale) and all(len(r) == 8 for r in scale_rows)
     assert len(results) == 14 and all(len(r) == 5 for r in results)
     assert len(time_to_solve) == 4 + len(peers.TINY_VARIANTS) and len(peer_rows) == len(peers.TINY_VARIANTS) + 1
@@ -105,7 +106,26 @@ def test_the_readme_summary_quotes_the_reports_own_cells(tiny_report):
         assert summary[4][column] == time_to_solve[column - 1][2]  # ours, to 95%
     brax = {row[1]: row[8] for row in peer_rows if row[0].startswith("brax")}  # vs ours -> peer to 95%
     assert len(brax) == len(peers.TINY_VARIANTS)
-    assert {label: summary[5][column] for label, column in columns.items()} == {label: brax.get(label, "-") for label in columns}
+    # With a race (the report's own stage), the Brax row is the race's: ours from a cold start / Brax's.
+    race = {row[0]: f"{row[5]} / {row[4]}" for row in drawn[2]}
+    assert {label: summary[5][column] for label, column in columns.items()} == {label: race.get(label, "- / -") for label in columns}
+    without_race = _tables(tables.summary_table({k: v for k, v in data.items() if k != "race"}))[0]
+    assert {label: without_race[5][column] for label, column in columns.items()} == {label: brax.get(label, "-") for label in columns}
+
+
+def test_the_race_stops_each_run_at_its_first_evaluation_at_the_level(tiny_report):
+    # The tiny race (PPO at the smoke size, level 5%): Brax's trainer, ours from an empty
+    # compilation cache and ours again with the cache that run filled, each in a fresh process.
+    race = json.loads((tiny_report / "report.json").read_text())["race"]
+    (row,) = race["rows"]
+    assert row["algo"] == "ppo" and race["level"] == 0.05 and set(row["curves"]) == {"brax", "ours_cold", "ours_warm"}
+    for leg, curve in row["curves"].items():
+        reached = [i for i, point in enumerate(curve) if point["success_rate"] >= race["level"]]
+        assert curve and (not reached or reached[0] == len(curve) - 1), (leg, curve)
+        assert row[leg]["steps_to_level"] == (curve[-1]["env_steps"] if reached else None), leg
+    # The warm run trains as the cold one did (the same programs, loaded instead of compiled).
+    assert [p["success_rate"] for p in row["curves"]["ours_warm"]] == [p["success_rate"] for p in row["curves"]["ours_cold"]]
+    assert row["ours_warm"]["first_eval_s"] < row["ours_cold"]["first_eval_s"]
 
 
 def test_the_benchmarks_and_peers_write_complete_finite_rows(tiny_report):
@@ -151,6 +171,7 @@ def test_resume_goes_on_from_the_finished_stages(tiny_report, tmp_path, monkeypa
     # here (the fixture's run covers them).
     rerun = []
     monkeypatch.setattr(collect.peers, "python_loop", lambda **kw: rerun.append("python_loop") or data["python_loop"])
+    monkeypatch.setattr(collect, "run_race", lambda tiny, budget: rerun.append("race") or data["race"])
     monkeypatch.setattr(collect, "run_throughput", lambda tiny: rerun.append("throughput") or data["throughput"])
     # Other flags than the killed run's are refused, naming what changed; nothing is lost.
     with pytest.raises(SystemExit, match="seeds: \\[0\\] -> \\[0, 1\\]"):
@@ -162,4 +183,4 @@ def test_resume_goes_on_from_the_finished_stages(tiny_report, tmp_path, monkeypa
     assert resumed["total_wall_s"] > 100.0 and resumed["settings"]["resumed_after"] == "peers"
     assert "resumed after the stage 'peers'" in (tmp_path / "report.md").read_text()
     assert not (tmp_path / "partial.json").exists()
-    assert rerun == ["python_loop", "throughput"]
+    assert rerun == ["race", "python_loop", "throughput"]

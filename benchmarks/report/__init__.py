@@ -1,12 +1,13 @@
 """The paper's experiment on our env, side by side with peers, as a report with figures.
 
     python -m benchmarks.report --out reports/NAME [--seeds N] [--budget-minutes M]
-    python -m benchmarks.report --from-json reports/NAME/report.json [--out DIR]
+    python -m benchmarks.report --from-json reports/NAME/report.json [--out DIR] [--race RACE_JSON]
 
 Trains SEAC, SAC (5 Hz), PPO (5 Hz) and elastic PPO on their default presets with N seeds
 each (the seeds of one algorithm vmapped in one program), evaluates every seed on the same
 100 tasks (one task seed for all algorithms, as the paper does) and on 1000 more, runs Brax's
-own SAC and PPO trainers on the same env (5 Hz and elastic), a single-env Python loop, and
+own SAC and PPO trainers on the same env (5 Hz and elastic), the race to 95% success against
+them (``benchmarks.race``: one seed each, nothing compiled), a single-env Python loop, and
 the env and training throughput benchmarks, and writes ``report.md``, five PNG figures and
 ``report.json`` (every number; ``--from-json`` redraws figures and tables from it without
 training).
@@ -20,6 +21,7 @@ import os
 import time
 
 from benchmarks.report import collect, markdown
+from benchmarks.report.collect import load_race
 
 __all__ = ["main"]
 
@@ -49,12 +51,17 @@ def main(argv=None) -> int:
     parser.add_argument("--from-json", default=None, help="redraw a report from its report.json, no training")
     parser.add_argument("--claims", default=None, metavar="CLAIMS_JSON",
                         help="add the verdicts of a `python -m benchmarks.claims` run (its claims.json) as a section")
+    parser.add_argument("--race", default=None, metavar="RACE_JSON",
+                        help="take the race to 95%% from a `python -m benchmarks.race` run (its JSON) instead of "
+                        "running it; with --from-json, add or replace the report's race")
     parser.add_argument("--resume", action="store_true",
                         help="go on from the stages a killed run left in --out/partial.json (same flags)")
     args = parser.parse_args(argv)
     if args.claims is not None and not os.path.isfile(args.claims):
         # Checked now, not after the training: a bad path would lose the whole report.
         parser.error(f"--claims {args.claims!r} is not a file (give the claims.json of a benchmarks.claims run)")
+    if args.race is not None and not os.path.isfile(args.race):
+        parser.error(f"--race {args.race!r} is not a file (give the JSON a benchmarks.race run wrote)")
     if args.seeds < 1:
         parser.error(f"--seeds={args.seeds} must be >= 1")
     if not (args.budget_minutes > 0 and args.peer_budget_minutes > 0):
@@ -64,6 +71,8 @@ def main(argv=None) -> int:
             data = json.load(f)
         out = args.out or os.path.dirname(os.path.abspath(args.from_json))
         _add_claims(data, args.claims)
+        if args.race is not None:
+            data["race"] = load_race(args.race)
         markdown.render(data, out)
         print(f"redrew {out}/report.md from {args.from_json}")
         return 0

@@ -15,7 +15,7 @@ import jax
 import numpy as np
 
 # The library pieces the report uses.
-from benchmarks import peers, train_throughput
+from benchmarks import peers, race, train_throughput
 from benchmarks.partial_run import PartialRun
 from benchmarks.results_io import machine_info
 from benchmarks.smoke import tiny_training
@@ -136,6 +136,22 @@ def run_throughput(tiny: bool) -> dict:
     return results
 
 
+def run_race(tiny: bool, budget_minutes: float) -> dict:
+    """The race to 95% success (``benchmarks.race``): every algorithm, seed 0, against Brax's
+    trainer from a cold start (also written to results/race.json); ``tiny``: PPO at the smoke
+    size, to a level its runs can reach (so its stop is exercised)."""
+    if tiny:
+        return race.main(["--tiny", "--algos", "ppo", "--level", "0.05", "--budget-minutes", str(budget_minutes),
+                          "--out", os.devnull])
+    return race.main(["--budget-minutes", str(budget_minutes), "--out", os.path.join("results", "race.json")])
+
+
+def load_race(path: str) -> dict:
+    """A ``benchmarks.race`` result from its file, with where it came from."""
+    with open(path) as f:
+        return json.load(f) | {"source": os.path.relpath(path)}
+
+
 def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
     """Run everything and return the report's JSON (with ``args.resume``, skip finished stages)."""
     seeds = list(range(args.seeds))
@@ -153,8 +169,9 @@ def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
         "paper": PAPER,
         "algorithms": run.restored("algorithms", {}),
     }
-    if run.restored("peers") is not None:
-        data["peers"] = run.restored("peers")
+    for stage in ("peers", "race"):
+        if run.restored(stage) is not None:
+            data[stage] = run.restored(stage)
     if run.earlier is not None:
         data["settings"]["resumed_after"] = run.earlier["done"]
 
@@ -171,6 +188,13 @@ def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
             num_timesteps=4096 if args.tiny else None, tiny=args.tiny,
         )
         run.keep(data, "peers")
+    if "race" not in data:
+        if getattr(args, "race", None):
+            data["race"] = load_race(args.race)
+        else:
+            say("== the race to 95% success: one seed each, ours and Brax's trainer, nothing compiled")
+            data["race"] = run_race(args.tiny, args.peer_budget_minutes)
+        run.keep(data, "race")
     say("== single-env Python loop")
     data["python_loop"] = peers.python_loop(seconds=0.5 if args.tiny else 10.0, small=args.tiny)
     say("== throughput benchmarks")

@@ -7,7 +7,7 @@ import os
 
 from benchmarks.report.figures import draw_all
 from benchmarks.report.labels import LABELS, task_counts
-from benchmarks.report.tables import peer_table, results_table, throughput_tables, time_to_table
+from benchmarks.report.tables import peer_table, race_table, results_table, throughput_tables, time_to_table
 
 
 def write_markdown(data: dict, out_dir: str, figures: dict[str, str]) -> str:
@@ -66,6 +66,7 @@ chunk of training, the next ones at the interval shown (ours evaluate every `eva
 steps of the preset, Brax a fixed number of times per run).
 
 {time_to_table(data)}
+{race_section(data)}
 {claims_section(data)}
 ## Peers on the same env and machine
 
@@ -87,6 +88,28 @@ ratio of updates at the loop's update rate.
     with open(path, "w") as f:
         f.write(md)
     return path
+
+
+def race_section(data: dict) -> str:
+    """The race to 95% (``benchmarks.race``: one seed each, nothing compiled), or nothing."""
+    if "race" not in data:
+        return ""
+    r = data["race"]
+    source = f"From `{r['source']}`, made" if r.get("source") else "Made"
+    commit = (r.get("code") or {}).get("commit")
+    return f"""
+## The race to {r['level']:.0%} success: one seed each, nothing compiled (`python -m benchmarks.race`)
+
+The times above are not a race: ours trains all its seeds at once and evaluates PPO every 2 M
+env steps. Here each trainer runs one seed in a fresh process with nothing compiled (ours
+with an empty compilation cache, then again with the cache that run filled, as a second run
+finds it), both evaluate {'16' if r['tiny'] else '1 000'} fresh tasks at the same env steps (ours at the spacing of
+Brax's evaluations), and each stops at its first evaluation at or above {r['level']:.0%} (budget
+{r['budget_s'] / 60:.3g} min). A time runs from the trainer's call until that evaluation's result is known.
+{source} on {r['cpu_count']} CPU cores{f' at commit {commit[:7]}' if commit else ''}.
+
+{race_table(r)}
+"""
 
 
 def claims_section(data: dict) -> str:

@@ -1,4 +1,4 @@
-"""Markdown tables from report.json's data: results, time to solve, peers, throughput."""
+"""Markdown tables from report.json's data: results, time to solve, the race, peers, throughput."""
 
 from __future__ import annotations
 
@@ -103,12 +103,57 @@ def _paper(value, digits: int = 3) -> str:
     return f" ({_fmt(value, digits)})" if value else ""
 
 
+def _count(value: int | None) -> str:
+    """A count with thousands separators, or "-" for none."""
+    return "-" if value is None else f"{value:,}"
+
+
+def race_cell(race: dict, algo: str, leg: str) -> str:
+    """One leg's time to the race's level for ``algo``: the mean over its seeds, or how many never reached it."""
+    times = [r[leg]["time_to_level"] for r in race["rows"] if r["algo"] == algo]
+    if not times:
+        return "-"
+    missed = sum(t is None for t in times)
+    if missed == len(times):
+        return "not reached"
+    if missed:
+        return f"not reached by {missed} of {len(times)} seeds"
+    return _fmt(float(np.mean(times)), 3, " s")
+
+
+def _race_time(value: float | None) -> str:
+    return "not reached" if value is None else _fmt(value, 3, " s")
+
+
+def race_table(race: dict) -> str:
+    """The race to the level: one seed each, nothing compiled, ours (and ours again, cache warm) against Brax's trainer."""
+    level = f"{race['level']:.0%}"
+    rows = []
+    for r in race["rows"]:
+        brax, cold = r["brax"]["time_to_level"], r["ours_cold"]["time_to_level"]
+        rows.append([LABELS[r["algo"]], r["brax_name"].replace("_", " "), str(r["seed"]), _count(r["eval_every"]),
+                     _race_time(brax), _race_time(cold), _race_time(r["ours_warm"]["time_to_level"]),
+                     _fmt(brax / cold if brax and cold else None, 3, "x"),
+                     f"{_count(r['brax']['steps_to_level'])} / {_count(r['ours_cold']['steps_to_level'])}",
+                     f"{_fmt(r['brax']['first_eval_s'], 3, ' s')} / {_fmt(r['ours_cold']['first_eval_s'], 3, ' s')}"])
+    return _markdown(["ours", "Brax's trainer", "seed", "env steps between evaluations", f"Brax's to {level}",
+                      f"ours to {level}, nothing compiled", "ours, compilation cache warm", "Brax's / ours",
+                      f"env steps to {level}: Brax's / ours", "first evaluation: Brax's / ours"], rows)
+
+
 def summary_table(data: dict) -> str:
-    """The headline table (README): quality beside the paper, and time to 95% success beside Brax's trainer."""
+    """The headline table (README): quality beside the paper, and time to 95% success beside Brax's trainer
+    (from the race, one seed each from a cold start, where the report has one)."""
     rows = main_table(data)
     _, many = task_counts(data)
     brax_to_95 = {PEER_ALGOS[name]: first_reaching(run["curve"], 0.95) for name, run in data.get("peers", {}).items()}
     seeds = len(data["settings"]["seeds"])
+    race = data.get("race")
+    if race is not None:
+        brax_row = [f"to {race['level']:.0%} success, 1 seed, nothing compiled: ours / Brax's trainer (race)",
+                    *[f"{race_cell(race, r['algo'], 'ours_cold')} / {race_cell(race, r['algo'], 'brax')}" for r in rows]]
+    else:
+        brax_row = ["Brax's trainer on the same env, to 95% (1 seed)", *[_fmt(brax_to_95.get(r["algo"]), 3, " s") for r in rows]]
     return _markdown(
         ["", *[LABELS[r["algo"]] for r in rows]],
         [
@@ -117,8 +162,9 @@ def summary_table(data: dict) -> str:
             ["median / mean control steps (paper median)",
              *[f"{_fmt(r['median_control_steps'])} / {_fmt(r['mean_control_steps'], 3)}" + _paper(r["paper_median_steps"]) for r in rows]],
             ["mean task time (paper)", *[_fmt(r["mean_task_time"], 3, " s") + _paper(r["paper_task_time"], 2) for r in rows]],
-            ["wall time to 95% success (seeds' mean)", *[_fmt(data["algorithms"][r["algo"]]["time_to"].get("0.95"), 3, " s") for r in rows]],
-            ["Brax's trainer on the same env, to 95% (1 seed)", *[_fmt(brax_to_95.get(r["algo"]), 3, " s") for r in rows]],
+            [f"wall time to 95% success ({seeds} seed{'s' if seeds > 1 else ''} vmapped, their mean)",
+             *[_fmt(data["algorithms"][r["algo"]]["time_to"].get("0.95"), 3, " s") for r in rows]],
+            brax_row,
             [f"training wall time, {seeds} seed{'s' if seeds > 1 else ''} vmapped", *[_fmt(r["train_wall_s"], 3, " s") for r in rows]],
         ],
     )
