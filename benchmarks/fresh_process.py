@@ -10,18 +10,21 @@ import sys
 RESULT_PREFIX = "RESULT "
 
 
-def call_in_fresh_process(module: str, function: str, *args) -> dict:
-    """``module.function(*args)`` in a new interpreter; its JSON-serialisable result.
+def call_in_fresh_process(module: str, function: str, *args, env: dict[str, str] | None = None) -> dict:
+    """``module.function(*args)`` in a new interpreter (with environment ``env``, default ours);
+    its JSON-serialisable result.
 
-    ``args`` are literals (str, int, float, bool, None, tuples and lists of them). The
-    child's stderr (progress, warnings) goes to ours; a child that fails raises
-    RuntimeError with its exit status.
+    ``args`` are literals (str, int, finite float, bool, None, tuples and lists of them). The
+    child's stderr (progress, warnings) goes to ours; a child that fails, or ends without
+    a result, raises RuntimeError naming the call.
     """
+    call = f"{module}.{function}{args!r}"
     code = (f"import json; from {module} import {function}; "
             f"print({RESULT_PREFIX!r} + json.dumps({function}(*{args!r})))")
-    done = subprocess.run([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, check=False)
+    done = subprocess.run([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, check=False, env=env)
     if done.returncode != 0:
-        raise RuntimeError(f"{module}.{function}{args!r} failed in its process (exit status {done.returncode}; "
-                           "its error is printed above)")
-    line = next(x for x in done.stdout.splitlines() if x.startswith(RESULT_PREFIX))
+        raise RuntimeError(f"{call} failed in its process (exit status {done.returncode}; its error is printed above)")
+    line = next((x for x in done.stdout.splitlines() if x.startswith(RESULT_PREFIX)), None)
+    if line is None:
+        raise RuntimeError(f"{call} ended without a result line in its process")
     return json.loads(line[len(RESULT_PREFIX):])

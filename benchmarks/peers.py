@@ -23,6 +23,7 @@ import numpy as np
 from seac_jax.configs import FIXED_RATE_DURATION, default_preset, paper_preset
 from seac_jax.env import EnvParams, PointMassEnv
 from seac_jax.algos.sac import make_sac
+from seac_jax.learning_curve import reaches
 
 
 def run_name(kind: str, elastic: bool) -> str:
@@ -44,7 +45,7 @@ def brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | Non
              until_success: float | None = None) -> dict:
     """One Brax trainer (``kind`` sac or ppo, at 5 Hz or ``elastic``) on PointMassEnv, with our
     default preset's settings (``small``: a smoke test's); stops at the first evaluation after
-    ``budget_s`` or, with ``until_success``, at the first whose success rate reaches it."""
+    ``budget_s`` or, with ``until_success``, at the first after some training whose success rate reaches it."""
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as ppo
     from brax.training.agents.sac import networks as sac_networks
@@ -110,7 +111,8 @@ def brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | Non
         if point["wall_time"] > budget_s:
             stopped.append("budget")
             raise _Stop
-        if until_success is not None and point["success_rate"] >= until_success:
+        # Brax's trainer also evaluates before any training; the race counts trained evaluations.
+        if until_success is not None and step > 0 and reaches(point["success_rate"], until_success):
             stopped.append("success")
             raise _Stop
 

@@ -18,6 +18,8 @@ included, interpreter start and imports not.
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 import tempfile
 import time
@@ -43,7 +45,9 @@ def ours_in_process(algo: str, seed: int, level: float, budget_s: float, eval_ev
     from seac_jax.configs import default_preset
     from seac_jax.loop import train
 
-    enable(cache_dir)
+    used = enable(cache_dir)
+    if used != cache_dir:  # JAX had a cache directory already: this run would not start cold
+        raise RuntimeError(f"the compilation cache is {used!r}, not the race's own {cache_dir!r}")
     overrides = tiny_training(algo) if tiny else {}
     if eval_every is not None and not tiny:
         overrides["eval_every"] = eval_every
@@ -64,6 +68,11 @@ def ours_in_process(algo: str, seed: int, level: float, budget_s: float, eval_ev
 
 def brax_in_process(algo: str, seed: int, level: float, budget_s: float, tiny: bool) -> dict:
     """Brax's trainer set beside ``algo`` (``peers.brax_run``) until ``level``; its run."""
+    import jax
+
+    if jax.config.jax_compilation_cache_dir:  # Brax's trainer would load programs instead of compiling them
+        raise RuntimeError(f"JAX's compilation cache is on ({jax.config.jax_compilation_cache_dir!r}); "
+                           "Brax's run would not start cold")
     kind, elastic = VARIANT[algo]
     return peers.brax_run(kind, elastic, budget_s, num_timesteps=4096 if tiny else None, small=tiny, seed=seed,
                           until_success=level, progress=lambda text: print(text, file=sys.stderr, flush=True))
@@ -79,7 +88,7 @@ def outcome(curve: list[dict], level: float) -> dict:
     """When a curve first reached ``level``: wall seconds and env steps (None if never), when its
     first evaluation after some training came (Brax's trainer also evaluates before any), and its evaluations."""
     trained = [p for p in curve if p["env_steps"] > 0]
-    return {"time_to_level": first_reaching(curve, level), "steps_to_level": first_reaching(curve, level, at="env_steps"),
+    return {"time_to_level": first_reaching(trained, level), "steps_to_level": first_reaching(trained, level, at="env_steps"),
             "first_eval_s": trained[0]["wall_time"] if trained else None, "evaluations": len(curve),
             "last_success": curve[-1]["success_rate"] if curve else None}
 
@@ -87,13 +96,18 @@ def outcome(curve: list[dict], level: float) -> dict:
 def race(algo: str, seed: int, level: float, budget_s: float, tiny: bool) -> dict:
     """Brax's run, then ours cold and warm at Brax's evaluation spacing, each in a fresh process."""
     print(f"== {algo}, seed {seed}: Brax's trainer", file=sys.stderr, flush=True)
-    runs = {"brax": call_in_fresh_process("benchmarks.race", "brax_in_process", algo, seed, level, budget_s, tiny)}
+    # No cache directory for JAX from our environment: each child decides its own.
+    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+    runs = {"brax": call_in_fresh_process("benchmarks.race", "brax_in_process", algo, seed, level, budget_s, tiny,
+                                          env=env)}
     spacing = eval_spacing(runs["brax"]["curve"])
+    if spacing is None and not tiny:
+        raise RuntimeError(f"Brax's {algo} run evaluated fewer than twice after training began: no spacing to race at")
     with tempfile.TemporaryDirectory() as cache_dir:
         for leg in ("ours_cold", "ours_warm"):
             print(f"== {algo}, seed {seed}: ours, {leg[5:]} compilation cache", file=sys.stderr, flush=True)
             runs[leg] = call_in_fresh_process("benchmarks.race", "ours_in_process", algo, seed, level, budget_s,
-                                              spacing, cache_dir, tiny)
+                                              spacing, cache_dir, tiny, env=env)
     return {"algo": algo, "seed": seed, "brax_name": peers.run_name(*VARIANT[algo]), "eval_every": spacing,
             **{leg: outcome(runs[leg]["curve"], level) for leg in LEGS},
             "curves": {leg: runs[leg]["curve"] for leg in LEGS}}
@@ -112,8 +126,8 @@ def main(argv=None) -> dict:
     args = parser.parse_args(argv)
     if not 0.0 < args.level <= 1.0:
         parser.error(f"--level={args.level} must be a success rate in (0, 1]")
-    if not args.budget_minutes > 0:
-        parser.error(f"--budget-minutes={args.budget_minutes} must be > 0")
+    if not 0 < args.budget_minutes < math.inf:
+        parser.error(f"--budget-minutes={args.budget_minutes} must be > 0 and finite")
     code = code_version()  # the code the race starts with (files may change while it runs)
     rows = [race(algo, seed, args.level, args.budget_minutes * 60, args.tiny) for algo in args.algos for seed in args.seeds]
     for r in rows:

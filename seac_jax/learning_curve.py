@@ -7,6 +7,16 @@ from collections.abc import Iterable, Mapping
 import numpy as np
 
 
+# Success rates arrive as float32 means (ours and Brax's): 950 of 1 000 is 0.949999988, so a
+# rate counts as reaching a level within this, far below one task in a million.
+RATE_TOLERANCE = 1e-6
+
+
+def reaches(rate, level: float) -> bool:
+    """Whether a success rate (a float32 mean of per-task outcomes) is at or above ``level``."""
+    return bool(rate >= level - RATE_TOLERANCE)
+
+
 def first_reaching(
     points: Iterable[Mapping], level: float, *, seed: int | None = None, at: str = "wall_time", value: str = "success_rate"
 ) -> float | None:
@@ -18,6 +28,6 @@ def first_reaching(
     for point in points:
         values = np.atleast_1d(np.asarray(point[value], dtype=np.float64))
         reached = values[seed] if seed is not None else values.mean()
-        if reached >= level:
+        if reaches(reached, level):
             return point[at]
     return None

@@ -22,6 +22,7 @@ from seac_jax.checkpoint import CheckpointWriteError, RunCheckpointer
 from seac_jax.configs import Config
 from seac_jax.data_parallel import host_value, layout_problem, to_host
 from seac_jax.distributed import is_primary
+from seac_jax.learning_curve import reaches
 from seac_jax.members import Members, Sweep
 from seac_jax.plan import step_plan
 from seac_jax.programs import programs_for, run_keys
@@ -277,7 +278,7 @@ def _train(config, run_dir, progress, log, checkpoint_every, keep, resume, repor
                 saved_at = save()
             if budget_s is not None and time.perf_counter() - start > budget_s:
                 break
-            if until_success is not None and np.min(line["eval"]["success_rate"]) >= until_success:
+            if until_success is not None and reaches(np.min(line["eval"]["success_rate"]), until_success):
                 break
             if stop and done < plan.iterations:
                 if checkpointer is not None:

@@ -40,7 +40,7 @@ class StepPlan(NamedTuple):
         return -(-self.iterations // self.chunk_iterations)
 
     def ended_early(self, history: list[dict]) -> bool:
-        """Whether a run whose log is ``history`` stopped before its last step (a time budget)."""
+        """Whether a run whose log is ``history`` stopped before its last step (a time budget, or a success level reached)."""
         return bool(history) and history[-1]["env_steps"] < self.env_steps
 
     def chunk_after(self, done_iterations: int) -> int:

@@ -54,6 +54,11 @@ def test_until_success_stops_at_the_first_evaluation_that_reaches_it():
     assert len(full) == step_plan(config).chunks > 1
     assert [line["eval"]["success_rate"] for line in full] == [1.0] * len(full)
     assert [line["env_steps"] for line in history] == [full[0]["env_steps"]]
+    # A level no evaluation reaches leaves the run to its end.
+    _, normal = train(config, checkpoint_every=None)
+    _, unreached = train(config, until_success=1.0, checkpoint_every=None)
+    assert max(line["eval"]["success_rate"] for line in normal) < 1.0
+    assert [line["env_steps"] for line in unreached] == [line["env_steps"] for line in normal]
     for bad in (0.0, 1.5, float("nan")):
         with pytest.raises(ValueError, match=f"until_success={bad!r} must be a success rate in"):
             train(config, until_success=bad, checkpoint_every=None)

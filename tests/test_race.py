@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
 import pytest
 
 from benchmarks import race
@@ -28,6 +29,11 @@ def test_an_outcome_is_the_first_evaluation_at_or_above_the_level():
     curve = _curve([0, 229_376, 458_752, 688_128], [0.0, 0.94, 0.95, 0.97])
     assert race.outcome(curve, 0.95) == {"time_to_level": 12.0, "steps_to_level": 458_752, "first_eval_s": 11.0,
                                          "evaluations": 4, "last_success": 0.97}
+    # A float32 mean of 950 successes in 1 000 (0.949999988) is 95%.
+    assert race.outcome(_curve([229_376, 458_752], [0.5, float(np.float32(950) / np.float32(1000))]), 0.95)[
+        "steps_to_level"] == 458_752
+    # Brax's evaluation before any training does not count (ours makes none).
+    assert race.outcome(_curve([0, 229_376], [0.96, 0.5]), 0.95)["time_to_level"] is None
     never = race.outcome(curve, 0.99)
     assert never["time_to_level"] is None and never["steps_to_level"] is None and never["last_success"] == 0.97
 
@@ -42,12 +48,15 @@ def test_a_fresh_process_returns_the_functions_result_and_names_a_failed_call():
 
 def test_a_result_names_the_commit_it_was_measured_on():
     version = code_version()
+    if version["commit"] is None:
+        pytest.skip("not a git checkout: a result made here names no commit")
     assert re.fullmatch(r"[0-9a-f]{40}", version["commit"]) and isinstance(version["changed"], bool)
 
 
 @pytest.mark.parametrize("argv, message", [(["--level", "0"], "--level=0.0 must be a success rate in"),
                                            (["--level", "1.5"], "--level=1.5 must be a success rate in"),
-                                           (["--budget-minutes", "0"], "--budget-minutes=0.0 must be > 0")])
+                                           (["--budget-minutes", "0"], "--budget-minutes=0.0 must be > 0"),
+                                           (["--budget-minutes", "inf"], "--budget-minutes=inf must be > 0 and finite")])
 def test_bad_race_flags_are_refused_naming_the_value(argv, message, capsys):
     with pytest.raises(SystemExit):
         race.main(argv)

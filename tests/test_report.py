@@ -11,6 +11,7 @@ import pytest
 
 from benchmarks import peers, report
 from benchmarks.report import collect, labels, tables
+from benchmarks.smoke import tiny_training
 
 # The longest test of the suite (every trainer compiles once, the benchmarks run): run by
 # .ci/run's slow pass beside one other worker (its stages use about one core each; its
@@ -123,6 +124,9 @@ def test_the_race_stops_each_run_at_its_first_evaluation_at_the_level(tiny_repor
         reached = [i for i, point in enumerate(curve) if point["success_rate"] >= race["level"]]
         assert curve and (not reached or reached[0] == len(curve) - 1), (leg, curve)
         assert row[leg]["steps_to_level"] == (curve[-1]["env_steps"] if reached else None), leg
+    # Ours reaches 5% (one task in 16) before its last planned step, so the stop at the level ran.
+    assert row["ours_cold"]["steps_to_level"] is not None
+    assert row["curves"]["ours_cold"][-1]["env_steps"] < tiny_training("ppo")["total_steps"]
     # The warm run trains as the cold one did (the same programs, loaded instead of compiled).
     assert [p["success_rate"] for p in row["curves"]["ours_warm"]] == [p["success_rate"] for p in row["curves"]["ours_cold"]]
     assert row["ours_warm"]["first_eval_s"] < row["ours_cold"]["first_eval_s"]

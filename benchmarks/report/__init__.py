@@ -21,7 +21,7 @@ import os
 import time
 
 from benchmarks.report import collect, markdown
-from benchmarks.report.collect import load_race
+from benchmarks.report.collect import load_result
 
 __all__ = ["main"]
 
@@ -30,9 +30,8 @@ def _add_claims(data: dict, path: str | None) -> None:
     """Put a claims run's settings and verdicts into the report's data (kept in report.json)."""
     if path is None:
         return
-    with open(path) as f:
-        claims = json.load(f)
-    data["claims"] = {"source": os.path.relpath(path), "settings": claims["settings"], "claims": claims["claims"]}
+    claims = load_result(path)
+    data["claims"] = {key: claims[key] for key in ("source", "settings", "claims")}
 
 
 def main(argv=None) -> int:
@@ -72,7 +71,7 @@ def main(argv=None) -> int:
         out = args.out or os.path.dirname(os.path.abspath(args.from_json))
         _add_claims(data, args.claims)
         if args.race is not None:
-            data["race"] = load_race(args.race)
+            data["race"] = load_result(args.race)
         markdown.render(data, out)
         print(f"redrew {out}/report.md from {args.from_json}")
         return 0

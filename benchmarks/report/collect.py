@@ -146,8 +146,8 @@ def run_race(tiny: bool, budget_minutes: float) -> dict:
     return race.main(["--budget-minutes", str(budget_minutes), "--out", os.path.join("results", "race.json")])
 
 
-def load_race(path: str) -> dict:
-    """A ``benchmarks.race`` result from its file, with where it came from."""
+def load_result(path: str) -> dict:
+    """A benchmark's JSON result (a race's, a claims run's) from its file, with where it came from (``source``)."""
     with open(path) as f:
         return json.load(f) | {"source": os.path.relpath(path)}
 
@@ -190,7 +190,7 @@ def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
         run.keep(data, "peers")
     if "race" not in data:
         if getattr(args, "race", None):
-            data["race"] = load_race(args.race)
+            data["race"] = load_result(args.race)
         else:
             say("== the race to 95% success: one seed each, ours and Brax's trainer, nothing compiled")
             data["race"] = run_race(args.tiny, args.peer_budget_minutes)

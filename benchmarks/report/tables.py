@@ -150,7 +150,9 @@ def summary_table(data: dict) -> str:
     seeds = len(data["settings"]["seeds"])
     race = data.get("race")
     if race is not None:
-        brax_row = [f"to {race['level']:.0%} success, 1 seed, nothing compiled: ours / Brax's trainer (race)",
+        race_seeds = len({r["seed"] for r in race["rows"]})
+        brax_row = [f"to {race['level']:.0%} success, nothing compiled: ours / Brax's trainer "
+                    f"(race, {race_seeds} seed{'s' if race_seeds > 1 else ''}{', mean' if race_seeds > 1 else ''})",
                     *[f"{race_cell(race, r['algo'], 'ours_cold')} / {race_cell(race, r['algo'], 'brax')}" for r in rows]]
     else:
         brax_row = ["Brax's trainer on the same env, to 95% (1 seed)", *[_fmt(brax_to_95.get(r["algo"]), 3, " s") for r in rows]]
