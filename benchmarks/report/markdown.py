@@ -98,10 +98,10 @@ def race_section(data: dict) -> str:
     source = f"From `{r['source']}`, made" if r.get("source") else "Made"
     commit = (r.get("code") or {}).get("commit")
     return f"""
-## The race to {r['level']:.0%} success: one seed each, nothing compiled (`python -m benchmarks.race`)
+## The race to {r['level']:.0%} success: one seed per run, nothing compiled (`python -m benchmarks.race`)
 
 The times above are not a race: ours trains all its seeds at once and evaluates PPO every 2 M
-env steps. Here each trainer runs one seed in a fresh process with nothing compiled (ours
+env steps. Here each trainer runs one seed at a time in a fresh process with nothing compiled (ours
 with an empty compilation cache, then again with the cache that run filled, as a second run
 finds it), both evaluate {'16' if r['tiny'] else '1 000'} fresh tasks at the same env steps (ours at the spacing of
 Brax's evaluations), and each stops at its first evaluation at or above {r['level']:.0%} (budget
