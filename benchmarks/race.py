@@ -78,16 +78,21 @@ def brax_in_process(algo: str, seed: int, level: float, budget_s: float, tiny: b
                           until_success=level, progress=lambda text: print(text, file=sys.stderr, flush=True))
 
 
+def _trained(curve: list[dict]) -> list[dict]:
+    """A curve's evaluations after some training (Brax's trainer also evaluates before any; ours never)."""
+    return [p for p in curve if p["env_steps"] > 0]
+
+
 def eval_spacing(curve: list[dict]) -> int | None:
     """The env steps between a run's evaluations after its first training one (median)."""
-    steps = [p["env_steps"] for p in curve if p["env_steps"] > 0]
+    steps = [p["env_steps"] for p in _trained(curve)]
     return int(np.median(np.diff(steps))) if len(steps) > 1 else None
 
 
 def outcome(curve: list[dict], level: float) -> dict:
     """When a curve first reached ``level``: wall seconds and env steps (None if never), when its
-    first evaluation after some training came (Brax's trainer also evaluates before any), and its evaluations."""
-    trained = [p for p in curve if p["env_steps"] > 0]
+    first evaluation after some training came, and its evaluations."""
+    trained = _trained(curve)
     return {"time_to_level": first_reaching(trained, level), "steps_to_level": first_reaching(trained, level, at="env_steps"),
             "first_eval_s": trained[0]["wall_time"] if trained else None, "evaluations": len(curve),
             "last_success": curve[-1]["success_rate"] if curve else None}

@@ -1,4 +1,4 @@
-"""Writing benchmark results: one JSON file per benchmark, with what machine made it."""
+"""Writing and reading benchmark results: one JSON file per benchmark, with what machine and code made it."""
 
 from __future__ import annotations
 
@@ -46,3 +46,9 @@ def write_result(path: str, result: dict, code: dict | None = None) -> dict:
         json.dump(full, f, indent=2)
     print(f"wrote {path}")
     return full
+
+
+def read_result(path: str) -> dict:
+    """A benchmark's JSON result (a race's, a claims run's) from its file, with where it came from (``source``)."""
+    with open(path) as f:
+        return json.load(f) | {"source": os.path.relpath(path)}

@@ -21,7 +21,7 @@ import os
 import time
 
 from benchmarks.report import collect, markdown
-from benchmarks.report.collect import load_result
+from benchmarks.results_io import read_result
 
 __all__ = ["main"]
 
@@ -30,7 +30,7 @@ def _add_claims(data: dict, path: str | None) -> None:
     """Put a claims run's settings and verdicts into the report's data (kept in report.json)."""
     if path is None:
         return
-    claims = load_result(path)
+    claims = read_result(path)
     data["claims"] = {key: claims[key] for key in ("source", "settings", "claims")}
 
 
@@ -71,7 +71,7 @@ def main(argv=None) -> int:
         out = args.out or os.path.dirname(os.path.abspath(args.from_json))
         _add_claims(data, args.claims)
         if args.race is not None:
-            data["race"] = load_result(args.race)
+            data["race"] = read_result(args.race)
         markdown.render(data, out)
         print(f"redrew {out}/report.md from {args.from_json}")
         return 0

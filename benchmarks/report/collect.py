@@ -17,7 +17,7 @@ import numpy as np
 # The library pieces the report uses.
 from benchmarks import peers, race, train_throughput
 from benchmarks.partial_run import PartialRun
-from benchmarks.results_io import machine_info
+from benchmarks.results_io import machine_info, read_result
 from benchmarks.smoke import tiny_training
 from benchmarks.seeds import evaluate_seeds, train_seeds
 from seac_jax import policy as policy_module
@@ -146,12 +146,6 @@ def run_race(tiny: bool, budget_minutes: float) -> dict:
     return race.main(["--budget-minutes", str(budget_minutes), "--out", os.path.join("results", "race.json")])
 
 
-def load_result(path: str) -> dict:
-    """A benchmark's JSON result (a race's, a claims run's) from its file, with where it came from (``source``)."""
-    with open(path) as f:
-        return json.load(f) | {"source": os.path.relpath(path)}
-
-
 def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
     """Run everything and return the report's JSON (with ``args.resume``, skip finished stages)."""
     seeds = list(range(args.seeds))
@@ -190,7 +184,7 @@ def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
         run.keep(data, "peers")
     if "race" not in data:
         if getattr(args, "race", None):
-            data["race"] = load_result(args.race)
+            data["race"] = read_result(args.race)
         else:
             say("== the race to 95% success: one seed each, ours and Brax's trainer, nothing compiled")
             data["race"] = run_race(args.tiny, args.peer_budget_minutes)

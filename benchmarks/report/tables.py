@@ -146,7 +146,6 @@ def summary_table(data: dict) -> str:
     (from the race, one seed each from a cold start, where the report has one)."""
     rows = main_table(data)
     _, many = task_counts(data)
-    brax_to_95 = {PEER_ALGOS[name]: first_reaching(run["curve"], 0.95) for name, run in data.get("peers", {}).items()}
     seeds = len(data["settings"]["seeds"])
     race = data.get("race")
     if race is not None:
@@ -155,6 +154,7 @@ def summary_table(data: dict) -> str:
                     f"(race, {race_seeds} seed{'s' if race_seeds > 1 else ''}{', mean' if race_seeds > 1 else ''})",
                     *[f"{race_cell(race, r['algo'], 'ours_cold')} / {race_cell(race, r['algo'], 'brax')}" for r in rows]]
     else:
+        brax_to_95 = {PEER_ALGOS[name]: first_reaching(run["curve"], 0.95) for name, run in data.get("peers", {}).items()}
         brax_row = ["Brax's trainer on the same env, to 95% (1 seed)", *[_fmt(brax_to_95.get(r["algo"]), 3, " s") for r in rows]]
     return _markdown(
         ["", *[LABELS[r["algo"]] for r in rows]],
