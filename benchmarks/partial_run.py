@@ -33,12 +33,17 @@ class PartialRun:
             return None
         with open(self.path) as f:
             data = json.load(f)
-        changed = [f"{k}: {data['settings'].get(k)!r} -> {settings[k]!r}" for k in same
-                   if data["settings"].get(k) != settings[k]]
-        if changed:
-            raise SystemExit(f"error: cannot resume {self.path}: settings changed ({'; '.join(changed)}); "
-                             "use the same flags or another --out")
+        self.check_same(data["settings"], settings, same, self.path)
         return data
+
+    @staticmethod
+    def check_same(saved: dict, settings: dict, same: Sequence[str], path: str) -> None:
+        """SystemExit naming each of the ``same`` settings that ``settings`` changes from those
+        saved in ``path``, since a run cannot go on from results made another way."""
+        changed = [f"{k}: {saved.get(k)!r} -> {settings[k]!r}" for k in same if saved.get(k) != settings[k]]
+        if changed:
+            raise SystemExit(f"error: cannot go on from {path}: settings changed ({'; '.join(changed)}); "
+                             "use the same flags or another --out")
 
     @staticmethod
     def kept_settings(out_dir: str) -> dict | None:

@@ -209,6 +209,88 @@ def test_a_resumed_run_keeps_the_sweep_it_started_with(tmp_path):
     assert _parse(["--out", str(tmp_path / "none"), "--resume"]).sweep == parse_sweep(list(DEFAULT_SWEEP))
 
 
+def _finished(runs: dict) -> dict:
+    """A claims.json as a finished run leaves it (three seeds, the mass-change condition)."""
+    from benchmarks.claims import judge_all
+
+    partial = _partial(runs, ["mass-change"])
+    partial["settings"] |= {"tiny": False, "argv": ["--seeds", "3", "--conditions", "mass-change"]}
+    return {k: v for k, v in partial.items() if k not in ("done", "elapsed_s")} | {
+        "claims": judge_all(runs, ["mass-change"]), "total_wall_s": 600.0}
+
+
+def test_a_rerun_trains_only_the_runs_it_names_and_keeps_the_rest(tmp_path, monkeypatch):
+    from benchmarks import claims
+
+    sac = _rows([4.5, 4.6, 4.4], [0.90, 0.91, 0.90], [92.0, 92.2, 91.9])
+    seac = _rows([2.1, 2.2, 2.15], [1.00, 1.01, 0.99], [96.0, 96.5, 96.2])
+    old_ppo = _rows([4.6, 4.5, 4.7], [0.92, 0.91, 0.93], [88.0, 88.2, 88.4])
+    runs = {"default/seac": _run("default", "seac", seac), "default/sac": _run("default", "sac", sac),
+            "default/ppo": _run("default", "ppo", old_ppo), "default/seac+moseac": _run("default", "seac+moseac", seac),
+            "default/seac sweep": _run("default", "seac", [dict(r, alpha_time=4.0) for r in seac], {"alpha_time": [4.0]}),
+            "mass-change/seac": _run("mass-change", "seac", seac),
+            "mass-change/seac+moseac": _run("mass-change", "seac+moseac", seac),
+            "mass-change/sac": _run("mass-change", "sac", sac)}
+    out = tmp_path / "claims"
+    out.mkdir()
+    first = json.loads(json.dumps(_finished(runs)))
+    (out / "claims.json").write_text(json.dumps(first))
+    flags = ["--out", str(out), "--seeds", "3", "--sweep-seeds", "3", "--condition-seeds", "3",
+             "--budget-minutes", "15", "--conditions", "mass-change"]
+    trained = []
+
+    def train(condition, variant, seeds, budget_s, out_dir, say, sweep=None, episodes=0, **overrides):
+        trained.append(f"{condition}/{variant}")
+        if (condition, variant) == ("mass-change", "sac") and len(trained) == 2:
+            raise KeyboardInterrupt  # killed during the second run it trains again
+        rows = _rows([4.4, 4.5, 4.6], [0.90, 0.90, 0.91], [91.4, 91.5, 91.6]) if variant == "ppo" else sac
+        for row in rows:
+            row["env_steps"] = 100
+        return _run(condition, variant, rows) | {"wall_s": 100.0}
+
+    monkeypatch.setattr(claims, "train_and_measure", train)
+    with pytest.raises(KeyboardInterrupt):
+        claims.main([*flags, "--rerun", "default/ppo", "mass-change/sac"])
+    assert trained == ["default/ppo", "mass-change/sac"] and not json.loads((out / "claims.json").read_text()).get("reruns")
+    with pytest.raises(SystemExit, match="seeds: 3 -> 5"):  # the rerun's flags must be the first command's
+        claims.main([*flags, "--seeds", "5", "--resume"])
+    assert claims.main([*flags, "--resume"]) == 0  # the killed rerun goes on: only the run it had not finished
+    assert trained == ["default/ppo", "mass-change/sac", "mass-change/sac"]
+
+    data = json.loads((out / "claims.json").read_text())
+    assert list(data["runs"]) == list(runs)  # same runs, same order
+    assert all(data["runs"][k] == first["runs"][k] for k in runs if k not in ("default/ppo", "mass-change/sac"))
+    assert [r["mean_return"] for r in data["runs"]["default/ppo"]["rows"]] == [91.4, 91.5, 91.6]
+    assert data["claims"]["default"]["return"] != first["claims"]["default"]["return"]  # judged on the new PPO
+    assert data["settings"]["argv"] == first["settings"]["argv"]
+    assert [r["runs"] for r in data["reruns"]] == [["default/ppo", "mass-change/sac"]]
+    assert 600.0 - 2 * 60.0 < data["total_wall_s"] < 600.0  # the replaced runs' time out, the new (fake) time in
+    md = (out / "claims.md").read_text()
+    assert "Made by `python -m benchmarks.claims --seeds 3 --conditions mass-change`" in md
+    assert "--rerun default/ppo mass-change/sac` trained default/ppo, mass-change/sac again" in md
+    assert not (out / "partial.json").exists()
+
+
+@pytest.mark.parametrize("extra, named", [
+    (["--rerun", "default/dqn"], "claims.json; its runs: ['default/ppo']"),
+    (["--rerun", "default/ppo", "--resume"], "--rerun starts from --out's finished claims.json"),
+])
+def test_a_bad_rerun_is_refused_naming_what_is_allowed(extra, named, tmp_path, capsys):
+    from benchmarks import claims
+
+    out = tmp_path / "claims"
+    with pytest.raises(SystemExit) as exit_:
+        claims.main(["--out", str(out), "--rerun", "default/ppo"])
+    assert exit_.value.code == 2 and "is not a file" in capsys.readouterr().err  # nothing finished to rerun
+    out.mkdir()
+    runs = {"default/ppo": _run("default", "ppo", _rows([4.6], [0.9], [88.0]))}
+    (out / "claims.json").write_text(json.dumps({"settings": {}, "runs": runs}))
+    with pytest.raises(SystemExit) as exit_:
+        claims.main(["--out", str(out), *extra])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and named in err, err
+
+
 @pytest.mark.parametrize("argv, named", [
     (["--seeds", "0"], "--seeds=0 must be >= 1"),
     (["--condition-seeds", "-1"], "--condition-seeds=-1 must be >= 1"),

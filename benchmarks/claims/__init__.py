@@ -3,6 +3,7 @@
     python -m benchmarks.claims --out reports/NAME [--seeds 5] [--budget-minutes 15]
     python -m benchmarks.claims --from-json reports/NAME/claims.json
     python -m benchmarks.claims --from-json reports/NAME/partial.json   # a run still going: what it has
+    python -m benchmarks.claims --out reports/NAME --rerun default/ppo  # train one run again, keep the rest
 
 Trains SEAC, SAC (5 Hz), PPO (5 Hz) and SEAC with MOSEAC's adaptive reward on the default
 physics, ``--seeds`` seeds each vmapped in one program; a sweep of SEAC's reward weights
@@ -11,7 +12,9 @@ each breaking condition (friction 0.6, the goal counted on the path, the paper's
 randomised physics, a mass change), ``--condition-seeds`` seeds each. Every seed is
 evaluated on 1000 fresh tasks; each claim gets a mean, a 95% interval over seeds and a
 verdict (``benchmarks.claims.verdicts``). Writes ``claims.md``, ``claims.json`` and the
-trade-off figure; a killed run goes on with ``--resume``.
+trade-off figure; a killed run goes on with ``--resume``. ``--rerun`` trains named runs of a
+finished claims run again (their preset or code changed) and keeps the others; each run
+records the commit it was trained at.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from benchmarks.claims.runs import (CONDITIONS, EVAL_TASKS, VARIANTS, config_for
                                    train_and_measure)
 from benchmarks.claims.verdicts import judge
 from benchmarks.partial_run import PartialRun
-from benchmarks.results_io import machine_info
+from benchmarks.results_io import code_version, machine_info
 from benchmarks.smoke import tiny_training
 
 __all__ = ["main"]
@@ -60,6 +63,9 @@ def _parse(argv) -> argparse.Namespace:
     parser.add_argument("--from-json", default=None, help="redraw claims.md from its claims.json, no training")
     parser.add_argument("--resume", action="store_true",
                         help="go on from the runs a killed run left in --out/partial.json (same flags)")
+    parser.add_argument("--rerun", nargs="+", default=None, metavar="RUN",
+                        help="train these runs of --out/claims.json again (e.g. default/ppo after its preset "
+                        "changed) and keep every other run; a killed rerun goes on with --resume alone")
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
     for name in ("seeds", "condition_seeds", "sweep_seeds"):
@@ -70,15 +76,34 @@ def _parse(argv) -> argparse.Namespace:
     unknown = [c for c in args.conditions if c not in CONDITIONS or c == "default"]
     if unknown:
         parser.error(f"--conditions {unknown} unknown; allowed: {[c for c in CONDITIONS if c != 'default']}")
+    args.finished = _finished_for_rerun(parser, args) if args.rerun else None
     if args.sweep is None and args.resume and args.out and not args.from_json:
         kept = PartialRun.kept_settings(args.out)  # a resumed run keeps the sweep it started with
         args.sweep = [f"{k}={','.join(map(str, vs))}" for k, vs in kept["sweep"].items()] if kept else None
+    if args.sweep is None and args.finished:  # so does a rerun
+        args.sweep = [f"{k}={','.join(map(str, vs))}" for k, vs in args.finished["settings"]["sweep"].items()]
     try:
         args.sweep = parse_sweep(args.sweep or list(DEFAULT_SWEEP))
         Members.of(config_for("default", "seac"), [0], args.sweep)  # a bad field fails now, not after hours
     except ValueError as err:
         parser.error(str(err))
     return args
+
+
+def _finished_for_rerun(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict:
+    """The finished claims run that ``--rerun`` trains runs of again (refusing what cannot be)."""
+    if args.resume or args.from_json:
+        parser.error("--rerun starts from --out's finished claims.json; it takes neither --resume (a killed "
+                     "rerun goes on with --resume alone) nor --from-json")
+    path = os.path.join(args.out or "", "claims.json")
+    if not args.out or not os.path.isfile(path):
+        parser.error(f"--rerun needs --out naming a finished claims run; {path!r} is not a file")
+    with open(path) as f:
+        finished = json.load(f)
+    unknown = [name for name in args.rerun if name not in finished["runs"]]
+    if unknown:
+        parser.error(f"--rerun {unknown} not in {path}; its runs: {list(finished['runs'])}")
+    return finished
 
 
 def plan(settings: dict) -> list[tuple[str, str, int, dict | None]]:
@@ -111,8 +136,23 @@ def collect(args: argparse.Namespace, say) -> dict:
                 "sweep": {k: list(v) for k, v in args.sweep.items()}, "conditions": list(args.conditions),
                 "budget_minutes": args.budget_minutes, "tiny": args.tiny, "argv": args.argv}
     same = ("seeds", "condition_seeds", "sweep_seeds", "sweep", "budget_minutes", "tiny")
+    if args.finished:  # a rerun: the finished run's settings must be these, and its command stays its own
+        PartialRun.check_same(args.finished["settings"], settings, same, os.path.join(args.out, "claims.json"))
+        settings["argv"] = args.finished["settings"]["argv"]
     partial = PartialRun(args.out, settings, same, args.resume, say)
-    data = {"settings": settings, "machine": machine_info(), "runs": partial.restored("runs", {})}
+    data = {"settings": settings, "machine": machine_info(),
+            "runs": partial.restored("runs", {}), "reruns": partial.restored("reruns", []),
+            "wall_s_before": partial.restored("wall_s_before", 0.0)}
+    if args.finished:
+        kept = {k: v for k, v in args.finished["runs"].items() if k not in args.rerun}
+        replaced_s = sum(args.finished["runs"][name]["wall_s"] for name in args.rerun)
+        data |= {"runs": kept, "machine": args.finished["machine"],
+                 "reruns": args.finished.get("reruns", []) + [{"runs": list(args.rerun), "argv": args.argv,
+                                                                "date": time.strftime("%Y-%m-%d"),
+                                                                "code": code_version(), "machine": machine_info()}],
+                 "wall_s_before": args.finished["total_wall_s"] - replaced_s}
+    elif data["reruns"]:  # a killed rerun, resumed: the page still names the command that began it all
+        settings["argv"] = partial.restored("settings")["argv"]
     for condition, variant, seeds, sweep in plan(settings | {"sweep": args.sweep}):
         name = run_label(condition, variant, sweep)
         if name in data["runs"]:
@@ -124,8 +164,10 @@ def collect(args: argparse.Namespace, say) -> dict:
                                                sweep=sweep, episodes=TINY_TASKS if args.tiny else EVAL_TASKS,
                                                **overrides(variant))
         partial.keep(data, name)
+    order = [run_label(c, v, sweep) for c, v, _, sweep in plan(settings | {"sweep": args.sweep})]
+    data["runs"] = dict(sorted(data["runs"].items(), key=lambda kv: order.index(kv[0]) if kv[0] in order else len(order)))
     data["claims"] = judge_all(data["runs"], args.conditions)
-    data["total_wall_s"] = partial.elapsed()
+    data["total_wall_s"] = data.pop("wall_s_before") + partial.elapsed()
     partial.finish()
     return data
 

@@ -121,6 +121,17 @@ def _pending(data: dict) -> str:
             f"({', '.join(data['pending'])}); the conditions they belong to are left out. `--resume` trains them.\n")
 
 
+def _reruns(data: dict) -> str:
+    """A paragraph naming the runs trained again after the first command (empty if none)."""
+    lines = []
+    for r in data.get("reruns", []):
+        commit = (r["code"]["commit"] or "outside git")[:7] + (" with changes" if r["code"]["changed"] else "")
+        lines.append(f"Then `python -m benchmarks.claims {shlex.join(r['argv'])}` trained {', '.join(r['runs'])} "
+                     f"again ({r['date']}, commit {commit}, {r['machine']['cpu_count']} CPU cores); the other runs "
+                     "are the first command's.")
+    return "\n" + "\n".join(lines) + "\n" if lines else ""
+
+
 def write_markdown(data: dict, figure: str | None) -> str:
     """claims.md's text."""
     s, m = data["settings"], data["machine"]
@@ -131,7 +142,7 @@ def write_markdown(data: dict, figure: str | None) -> str:
 Made by `python -m benchmarks.claims {shlex.join(s['argv'])}` in {data['total_wall_s'] / 60:.1f} minutes on
 {m['cpu_count']} CPU cores ({m['machine']}, jax {m['jax_version']}). Every number is in `claims.json`;
 `python -m benchmarks.claims --from-json claims.json` redraws this page.
-{_pending(data)}
+{_reruns(data)}{_pending(data)}
 Seeds: {s['seeds']} per algorithm on the default physics, {s['sweep_seeds']} per setting of the sweep, {s['condition_seeds']}
 per run of a breaking condition; the seeds of a run are vmapped in one program (budget {s['budget_minutes']} min a run).
 Every seed is evaluated deterministically on 1000 fresh tasks (seed s of every algorithm meets the same

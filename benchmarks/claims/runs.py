@@ -15,6 +15,7 @@ import jax
 import numpy as np
 from scipy import stats
 
+from benchmarks.results_io import code_version
 from seac_jax.configs import Config, preset
 from seac_jax.env_params import EnvParams
 from seac_jax.evaluate import traces
@@ -164,6 +165,8 @@ def train_and_measure(condition: str, variant: str, seeds: Sequence[int], budget
         "rows": ex.table,
         "wall_s": time.perf_counter() - start,
         "stopped_by_budget": step_plan(config).ended_early(ex.history),
+        "code": code_version(),
+        "date": time.strftime("%Y-%m-%d"),
     }
     folder = os.path.join(out_dir, POLICIES_DIR, label.replace("/", "_").replace(" ", "_"))
     write_policies(folder, config, ex.members, ex.states)  # every run's, to measure more without training
