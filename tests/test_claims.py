@@ -235,18 +235,20 @@ def test_a_rerun_trains_only_the_runs_it_names_and_keeps_the_rest(tmp_path, monk
     out.mkdir()
     first = json.loads(json.dumps(_finished(runs)))
     (out / "claims.json").write_text(json.dumps(first))
+    # The budget may differ from the first command's (15 min): a wall-clock cap, each run records its own.
     flags = ["--out", str(out), "--seeds", "3", "--sweep-seeds", "3", "--condition-seeds", "3",
-             "--budget-minutes", "15", "--conditions", "mass-change"]
+             "--budget-minutes", "50", "--conditions", "mass-change"]
     trained = []
 
     def train(condition, variant, seeds, budget_s, out_dir, say, sweep=None, episodes=0, **overrides):
+        assert budget_s == 50 * 60
         trained.append(f"{condition}/{variant}")
         if (condition, variant) == ("mass-change", "sac") and len(trained) == 2:
             raise KeyboardInterrupt  # killed during the second run it trains again
         rows = _rows([4.4, 4.5, 4.6], [0.90, 0.90, 0.91], [91.4, 91.5, 91.6]) if variant == "ppo" else sac
         for row in rows:
             row["env_steps"] = 100
-        return _run(condition, variant, rows) | {"wall_s": 100.0}
+        return _run(condition, variant, rows) | {"wall_s": 100.0, "budget_s": budget_s}
 
     monkeypatch.setattr(claims, "train_and_measure", train)
     with pytest.raises(KeyboardInterrupt):
@@ -262,12 +264,14 @@ def test_a_rerun_trains_only_the_runs_it_names_and_keeps_the_rest(tmp_path, monk
     assert all(data["runs"][k] == first["runs"][k] for k in runs if k not in ("default/ppo", "mass-change/sac"))
     assert [r["mean_return"] for r in data["runs"]["default/ppo"]["rows"]] == [91.4, 91.5, 91.6]
     assert data["claims"]["default"]["return"] != first["claims"]["default"]["return"]  # judged on the new PPO
-    assert data["settings"]["argv"] == first["settings"]["argv"]
+    assert data["settings"]["argv"] == first["settings"]["argv"] and data["settings"]["budget_minutes"] == 15.0
     assert [r["runs"] for r in data["reruns"]] == [["default/ppo", "mass-change/sac"]]
     assert 600.0 - 2 * 60.0 < data["total_wall_s"] < 600.0  # the replaced runs' time out, the new (fake) time in
     md = (out / "claims.md").read_text()
     assert "Made by `python -m benchmarks.claims --seeds 3 --conditions mass-change`" in md
     assert "--rerun default/ppo mass-change/sac` trained default/ppo, mass-change/sac again" in md
+    assert "budget 50 min a run); the other runs are the first command's" in md
+    assert "| default | ppo | 3 |" in md and "| 100 s (budget of 50 min) |" in md
     assert not (out / "partial.json").exists()
 
 

@@ -74,7 +74,7 @@ SKIPPED_MODULES: dict[str, str] = {
     "benchmarks.report": "tests/test_report.py runs the report end to end on its --tiny budget (~11 min each), "
                          "--from-json and --resume included",
     "benchmarks.claims": "tests/test_claims.py runs the claims end to end on its --tiny budget, --from-json and "
-                         "--resume included",
+                         "--resume included, and --rerun with its training faked",
 }
 
 # Tiny budgets, the values of tests/tiny.py's tiny_config (and tests/test_train_cli.py's TINY), so

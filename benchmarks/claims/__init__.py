@@ -55,10 +55,10 @@ def _parse(argv) -> argparse.Namespace:
                         "or with --resume the resumed run's)")
     parser.add_argument("--conditions", nargs="*", default=[c for c in CONDITIONS if c != "default"],
                         help=f"breaking conditions to run (default all: {', '.join(c for c in CONDITIONS if c != 'default')})")
-    parser.add_argument("--budget-minutes", type=float, default=45.0,
+    parser.add_argument("--budget-minutes", type=float, default=60.0,
                         help="wall-clock cap per run (all its seeds); a run that reaches it stops at its next "
-                        "evaluation (default 45: SEAC's default preset with 5 seeds takes ~20 on 2 CPU cores; "
-                        "the paper preset is the run it is for)")
+                        "evaluation and the runs table says so (default 60: on 2 CPU cores SEAC's default preset "
+                        "with 5 seeds takes ~20, PPO's ~46; the paper preset is the run it is for)")
     parser.add_argument("--tiny", action="store_true", help="a few thousand steps per run, two seeds (smoke test)")
     parser.add_argument("--from-json", default=None, help="redraw claims.md from its claims.json, no training")
     parser.add_argument("--resume", action="store_true",
@@ -135,10 +135,12 @@ def collect(args: argparse.Namespace, say) -> dict:
     settings = {"seeds": args.seeds, "condition_seeds": args.condition_seeds, "sweep_seeds": args.sweep_seeds,
                 "sweep": {k: list(v) for k, v in args.sweep.items()}, "conditions": list(args.conditions),
                 "budget_minutes": args.budget_minutes, "tiny": args.tiny, "argv": args.argv}
-    same = ("seeds", "condition_seeds", "sweep_seeds", "sweep", "budget_minutes", "tiny")
+    # What the runs' results depend on; not the budget, which is a machine's wall-clock cap: each
+    # run records the one it trained under and whether it stopped at it.
+    same = ("seeds", "condition_seeds", "sweep_seeds", "sweep", "tiny")
     if args.finished:  # a rerun: the finished run's settings must be these, and its command stays its own
         PartialRun.check_same(args.finished["settings"], settings, same, os.path.join(args.out, "claims.json"))
-        settings["argv"] = args.finished["settings"]["argv"]
+        settings |= {k: args.finished["settings"][k] for k in ("argv", "budget_minutes")}
     partial = PartialRun(args.out, settings, same, args.resume, say)
     data = {"settings": settings, "machine": machine_info(),
             "runs": partial.restored("runs", {}), "reruns": partial.restored("reruns", []),
@@ -149,10 +151,11 @@ def collect(args: argparse.Namespace, say) -> dict:
         data |= {"runs": kept, "machine": args.finished["machine"],
                  "reruns": args.finished.get("reruns", []) + [{"runs": list(args.rerun), "argv": args.argv,
                                                                 "date": time.strftime("%Y-%m-%d"),
-                                                                "code": code_version(), "machine": machine_info()}],
+                                                                "code": code_version(), "machine": machine_info(),
+                                                                "budget_minutes": args.budget_minutes}],
                  "wall_s_before": args.finished["total_wall_s"] - replaced_s}
     elif data["reruns"]:  # a killed rerun, resumed: the page still names the command that began it all
-        settings["argv"] = partial.restored("settings")["argv"]
+        settings |= {k: partial.restored("settings")[k] for k in ("argv", "budget_minutes")}
     for condition, variant, seeds, sweep in plan(settings | {"sweep": args.sweep}):
         name = run_label(condition, variant, sweep)
         if name in data["runs"]:

@@ -61,7 +61,8 @@ def runs_table(runs: dict) -> str:
     for name, r in runs.items():
         for setting, rows in setting_rows(r).items():
             cells = [mean_interval(values(rows, key)).text(digits) for key, _, digits in COLUMNS]
-            budget = " (budget)" if r["stopped_by_budget"] else ""
+            cap = f" of {r['budget_s'] / 60:g} min" if "budget_s" in r else ""
+            budget = f" (stopped by its budget{cap})" if r["stopped_by_budget"] else f" (budget{cap})" if cap else ""
             lines.append(f"| {r['condition']} | {r['variant']}{' ' + setting if setting else ''} | {len(rows)} | "
                          + " | ".join(cells) + f" | {rows[0]['env_steps']:,} | {r['wall_s']:.0f} s{budget} |")
     return "\n".join(lines)
@@ -127,8 +128,8 @@ def _reruns(data: dict) -> str:
     for r in data.get("reruns", []):
         commit = (r["code"]["commit"] or "outside git")[:7] + (" with changes" if r["code"]["changed"] else "")
         lines.append(f"Then `python -m benchmarks.claims {shlex.join(r['argv'])}` trained {', '.join(r['runs'])} "
-                     f"again ({r['date']}, commit {commit}, {r['machine']['cpu_count']} CPU cores); the other runs "
-                     "are the first command's.")
+                     f"again ({r['date']}, commit {commit}, {r['machine']['cpu_count']} CPU cores, budget "
+                     f"{r['budget_minutes']:g} min a run); the other runs are the first command's.")
     return "\n" + "\n".join(lines) + "\n" if lines else ""
 
 

@@ -165,6 +165,7 @@ def train_and_measure(condition: str, variant: str, seeds: Sequence[int], budget
         "rows": ex.table,
         "wall_s": time.perf_counter() - start,
         "stopped_by_budget": step_plan(config).ended_early(ex.history),
+        "budget_s": budget_s,
         "code": code_version(),
         "date": time.strftime("%Y-%m-%d"),
     }
