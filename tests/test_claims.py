@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -362,3 +363,26 @@ def test_report_refuses_a_claims_file_that_is_not_there_before_it_trains(tmp_pat
         report.main(["--tiny", "--claims", str(tmp_path / "missing.json"), "--out", str(tmp_path / "out")])
     assert exit_.value.code == 2 and "missing.json' is not a file" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_report_shows_the_claims_verdicts_and_names_their_reruns(tmp_path):
+    from benchmarks import report
+    from benchmarks.claims.runs import run_name
+
+    sac = _rows([4.5, 4.6, 4.4], [0.90, 0.91, 0.90], [92.0, 92.2, 91.9])
+    seac = _rows([2.1, 2.2, 2.15], [1.00, 1.01, 0.99], [96.0, 96.5, 96.2])
+    runs = {run_name(c, v): _run(c, v, sac if v in ("sac", "ppo") else seac)
+            for c in ("default", "mass-change") for v in ("seac", "sac", "ppo", "seac+moseac")
+            if c == "default" or v != "ppo"}
+    runs["default/seac sweep"] = _run("default", "seac", [dict(r, alpha_time=4.0) for r in seac], {"alpha_time": [4.0]})
+    finished = _finished(runs) | {"reruns": [{"runs": ["default/ppo"], "date": "2026-12-24",
+                                              "code": {"commit": "abcdef0123", "changed": False}}]}
+    path = tmp_path / "claims.json"
+    path.write_text(json.dumps(finished))
+    example = str(Path(__file__).resolve().parents[1] / "reports" / "2026-12-22-cpu2" / "report.json")
+    assert report.main(["--from-json", example, "--out", str(tmp_path / "report"), "--claims", str(path)]) == 0
+    md = (tmp_path / "report" / "report.md").read_text()
+    section = md[md.index("## The paper's claims, tested with seeds"):]
+    assert "claims.json` (3 seeds per algorithm" in section
+    assert "default/ppo trained again on 2026-12-24 (commit abcdef0)." in section
+    assert "| 1. SEAC needs fewer control steps than SAC at 5 Hz |" in section and "| mass-change: " in section

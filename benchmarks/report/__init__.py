@@ -31,7 +31,7 @@ def _add_claims(data: dict, path: str | None) -> None:
     if path is None:
         return
     claims = read_result(path)
-    data["claims"] = {key: claims[key] for key in ("source", "settings", "claims")}
+    data["claims"] = {key: claims[key] for key in ("source", "settings", "claims", "reruns") if key in claims}
 
 
 def main(argv=None) -> int:

@@ -120,11 +120,13 @@ def claims_section(data: dict) -> str:
 
     c = data["claims"]
     s = c["settings"]
+    reruns = "".join(f" {', '.join(r['runs'])} trained again on {r['date']} (commit {(r['code']['commit'] or '?')[:7]})."
+                     for r in c.get("reruns", []))
     return f"""
 ## The paper's claims, tested with seeds (`python -m benchmarks.claims`)
 
 From `{c['source']}` ({s['seeds']} seeds per algorithm on the default physics, {s['condition_seeds']} per run of a
-breaking condition, 95% intervals over seeds; how they are judged: docs/claims.md).
+breaking condition, 95% intervals over seeds; how they are judged: docs/claims.md).{reruns}
 
 {claims_table(c['claims']['default'])}
 
