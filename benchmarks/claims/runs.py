@@ -145,6 +145,7 @@ def train_and_measure(condition: str, variant: str, seeds: Sequence[int], budget
                       episodes: int = EVAL_TASKS, **overrides) -> dict:
     """Train one (condition, variant) for every seed (x setting) at once; its table and durations."""
     config = config_for(condition, variant, **overrides)
+    code = code_version()  # the code that trains it (files may change while it does)
     start = time.perf_counter()
 
     label = run_label(condition, variant, sweep)
@@ -166,7 +167,7 @@ def train_and_measure(condition: str, variant: str, seeds: Sequence[int], budget
         "wall_s": time.perf_counter() - start,
         "stopped_by_budget": step_plan(config).ended_early(ex.history),
         "budget_s": budget_s,
-        "code": code_version(),
+        "code": code,
         "date": time.strftime("%Y-%m-%d"),
     }
     folder = os.path.join(out_dir, POLICIES_DIR, label.replace("/", "_").replace(" ", "_"))
