@@ -1,5 +1,6 @@
 """The doc tables generated from the code (EnvParams' fields, the configs' fields, the run
-options, the sweepable fields) and from the example report (the README's headline table):
+options, the sweepable fields) and from the example report and claims run (the README's
+headline and claims tables):
 ``python -m tests.doc_tables --write`` rewrites them in place; ``tests/test_doc_tables.py``
 fails when a page's table differs from its source."""
 
@@ -24,6 +25,8 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 # The example report the README quotes (its headline table is generated from report.json).
 EXAMPLE_REPORT = "reports/2026-12-22-cpu2"
+# The claims run the README quotes (its default-physics table is generated from claims.json).
+EXAMPLE_CLAIMS = "reports/2026-12-18-claims"
 
 
 # --------------------------------------------------------------------------- generated tables
@@ -164,6 +167,13 @@ def report_summary() -> str:
     return summary_table(json.loads((REPO / EXAMPLE_REPORT / "report.json").read_text()))
 
 
+def claims_side_by_side() -> str:
+    """The README's claims table, from the example claims run's claims.json."""
+    from benchmarks.claims.markdown import side_by_side_table
+
+    return side_by_side_table(json.loads((REPO / EXAMPLE_CLAIMS / "claims.json").read_text())["runs"])
+
+
 GENERATED = {
     ("docs/env.md", "env-params"): env_params_table,
     ("docs/algorithms.md", "sac-config"): lambda: config_table("seac"),
@@ -171,6 +181,7 @@ GENERATED = {
     ("docs/cli.md", "run-options"): run_options_table,
     ("docs/cli.md", "sweepable-fields"): sweepable_list,
     ("README.md", "report-summary"): report_summary,
+    ("README.md", "claims-side-by-side"): claims_side_by_side,
 }
 
 

@@ -384,5 +384,5 @@ def test_report_shows_the_claims_verdicts_and_names_their_reruns(tmp_path):
     md = (tmp_path / "report" / "report.md").read_text()
     section = md[md.index("## The paper's claims, tested with seeds"):]
     assert "claims.json` (3 seeds per algorithm" in section
-    assert "default/ppo trained again on 2026-12-24 (commit abcdef0)." in section
+    assert "Trained again: default/ppo on 2026-12-24 (commit abcdef0)." in section
     assert "| 1. SEAC needs fewer control steps than SAC at 5 Hz |" in section and "| mass-change: " in section

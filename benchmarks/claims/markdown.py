@@ -54,6 +54,24 @@ def claims_table(judged: dict) -> str:
     return "\n".join(lines)
 
 
+# The default physics' runs side by side (the README's table): run -> column label, and each
+# row's key, label with the paper's number, and digits.
+SIDE_BY_SIDE_RUNS = {"default/seac": "SEAC", "default/sac": "SAC (5 Hz)", "default/ppo": "PPO (5 Hz)",
+                     "default/seac+moseac": "SEAC + MOSEAC"}
+SIDE_BY_SIDE_ROWS = (("success_rate", "success", 3), (STEPS, "control steps (paper: SEAC median 3, SAC 4)", 3),
+                     (TIME, "task time, s (paper: both ~0.9)", 3), ("mean_return", "return (paper: 95, 92.5, 91)", 3))
+
+
+def side_by_side_table(runs: dict) -> str:
+    """The default physics' four runs as columns, their mean [95% interval over seeds] per row."""
+    lines = ["| default physics | " + " | ".join(SIDE_BY_SIDE_RUNS.values()) + " |",
+             "| --- | " + " | ".join("---:" for _ in SIDE_BY_SIDE_RUNS) + " |"]
+    for key, label, digits in SIDE_BY_SIDE_ROWS:
+        cells = [mean_interval(values(runs[name]["rows"], key)).text(digits) for name in SIDE_BY_SIDE_RUNS]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def runs_table(runs: dict) -> str:
     """Every run: condition, variant, seeds and the four summaries with intervals."""
     head = "| condition | variant | seeds | " + " | ".join(label for _, label, _ in COLUMNS) + " | env steps | wall |"

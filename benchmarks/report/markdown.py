@@ -120,7 +120,7 @@ def claims_section(data: dict) -> str:
 
     c = data["claims"]
     s = c["settings"]
-    reruns = "".join(f" {', '.join(r['runs'])} trained again on {r['date']} (commit {(r['code']['commit'] or '?')[:7]})."
+    reruns = "".join(f" Trained again: {', '.join(r['runs'])} on {r['date']} (commit {(r['code']['commit'] or '?')[:7]})."
                      for r in c.get("reruns", []))
     return f"""
 ## The paper's claims, tested with seeds (`python -m benchmarks.claims`)
