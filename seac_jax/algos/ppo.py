@@ -16,7 +16,7 @@ import optax
 from brax.envs.base import State
 from flax import struct
 
-from seac_jax import adaptive_reward
+from seac_jax import adaptive_reward, shuffle
 from seac_jax.adaptive_reward import RewardTrend
 from seac_jax.algos.trainer import Trainer, env_and_policy, make_trainer
 from seac_jax.algos.updates import commit_if_finite, gradient_step, schedule_scale, transition_discount
@@ -250,7 +250,7 @@ def make_ppo(config: PPOConfig) -> Trainer:
         key, k_perm = jax.random.split(state.key)
 
         def epoch(carry, k):
-            perm = jax.random.permutation(k, rollout_size)
+            perm = shuffle.permutation(k, rollout_size)  # jax.random.permutation's, cheaper on CPU
             shuffled = jax.tree.map(lambda x: jnp.take(x, perm, axis=0).reshape((config.minibatches, minibatch) + x.shape[1:]), flat)
             shuffled = spread(shuffled, axis=1)  # each device takes a share of every minibatch
             return jax.lax.scan(lambda c, b: minibatch_update(c, b, hp), carry, shuffled)
