@@ -38,8 +38,7 @@ class PartialRun:
 
     @staticmethod
     def check_same(saved: dict, settings: dict, same: Sequence[str], path: str) -> None:
-        """SystemExit naming each of the ``same`` settings that ``settings`` changes from those
-        saved in ``path``, since a run cannot go on from results made another way."""
+        """SystemExit naming each of the ``same`` settings that differ from those saved in ``path``."""
         changed = [f"{k}: {saved.get(k)!r} -> {settings[k]!r}" for k in same if saved.get(k) != settings[k]]
         if changed:
             raise SystemExit(f"error: cannot go on from {path}: settings changed ({'; '.join(changed)}); "

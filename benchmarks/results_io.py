@@ -37,6 +37,13 @@ def code_version() -> dict:
     return {"commit": commit, "changed": None if changes is None else bool(changes)}
 
 
+def commit_label(code: dict | None) -> str | None:
+    """A result's commit as text: its short hash, "with changes" if its files had some (None outside git)."""
+    if not code or not code.get("commit"):
+        return None
+    return code["commit"][:7] + (" with changes" if code.get("changed") else "")
+
+
 def write_result(path: str, result: dict, code: dict | None = None) -> dict:
     """Write ``result`` plus machine_info() and the code's version (``code``, taken when the
     benchmark started; code_version() now if None) as indented JSON at ``path``; returns what was written."""

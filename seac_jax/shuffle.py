@@ -21,6 +21,9 @@ import numpy as np
 
 PACKED_LIMIT = 1 << 16
 """Largest n whose (rank, index) pair fits in one uint32; above it the plain permutation runs."""
+SORTS_SLOWLY = ("cpu",)
+"""Backends whose two-operand sorts are the slow ones; elsewhere the plain permutation runs (the
+same result: only its cost was measured, on CPU)."""
 
 
 def stable_argsort(keys: jax.Array) -> jax.Array:
@@ -41,8 +44,8 @@ def _rounds(n: int) -> int:
 
 
 def permutation(key: jax.Array, n: int) -> jax.Array:
-    """``jax.random.permutation(key, n)``, the same int32 array, ~3x sooner on CPU for n <= 2**16."""
-    if n > PACKED_LIMIT:
+    """``jax.random.permutation(key, n)``, the same array, ~3x sooner on CPU for n <= 2**16."""
+    if n > PACKED_LIMIT or jax.default_backend() not in SORTS_SLOWLY:
         return jax.random.permutation(key, n)
     x = jnp.arange(n)
     for _ in range(_rounds(n)):

@@ -237,48 +237,65 @@ def test_a_rerun_trains_only_the_runs_it_names_and_keeps_the_rest(tmp_path, monk
     first = json.loads(json.dumps(_finished(runs)))
     (out / "claims.json").write_text(json.dumps(first))
     # The budget may differ from the first command's (15 min): a wall-clock cap, each run records its own.
-    flags = ["--out", str(out), "--seeds", "3", "--sweep-seeds", "3", "--condition-seeds", "3",
-             "--budget-minutes", "50", "--conditions", "mass-change"]
-    trained = []
+    # The conditions are not given: a rerun and its resumption take the finished run's (mass-change only).
+    flags = ["--out", str(out), "--seeds", "3", "--sweep-seeds", "3", "--condition-seeds", "3", "--budget-minutes", "50"]
+    trained, kill_in = [], {"default/ppo"}
 
     def train(condition, variant, seeds, budget_s, out_dir, say, sweep=None, episodes=0, **overrides):
         assert budget_s == 50 * 60
         trained.append(f"{condition}/{variant}")
-        if (condition, variant) == ("mass-change", "sac") and len(trained) == 2:
-            raise KeyboardInterrupt  # killed during the second run it trains again
+        if trained[-1] in kill_in:
+            kill_in.remove(trained[-1])
+            raise KeyboardInterrupt  # killed while it trains this run
         rows = _rows([4.4, 4.5, 4.6], [0.90, 0.90, 0.91], [91.4, 91.5, 91.6]) if variant == "ppo" else sac
         for row in rows:
             row["env_steps"] = 100
         return _run(condition, variant, rows) | {"wall_s": 100.0, "budget_s": budget_s}
 
     monkeypatch.setattr(claims, "train_and_measure", train)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt):  # killed in the first run it trains again: nothing of it is lost
         claims.main([*flags, "--rerun", "default/ppo", "mass-change/sac"])
-    assert trained == ["default/ppo", "mass-change/sac"] and not json.loads((out / "claims.json").read_text()).get("reruns")
+    assert trained == ["default/ppo"] and json.loads((out / "claims.json").read_text()) == first
+    kill_in.add("mass-change/sac")
+    with pytest.raises(KeyboardInterrupt):  # resumed, and killed again in its second run
+        claims.main([*flags, "--resume"])
     with pytest.raises(SystemExit, match="seeds: 3 -> 5"):  # the rerun's flags must be the first command's
         claims.main([*flags, "--seeds", "5", "--resume"])
-    assert claims.main([*flags, "--resume"]) == 0  # the killed rerun goes on: only the run it had not finished
-    assert trained == ["default/ppo", "mass-change/sac", "mass-change/sac"]
+    assert claims.main([*flags, "--resume"]) == 0  # goes on: only the run it had not finished
+    assert trained == ["default/ppo", "default/ppo", "mass-change/sac", "mass-change/sac"]
 
     data = json.loads((out / "claims.json").read_text())
     assert list(data["runs"]) == list(runs)  # same runs, same order
     assert all(data["runs"][k] == first["runs"][k] for k in runs if k not in ("default/ppo", "mass-change/sac"))
     assert [r["mean_return"] for r in data["runs"]["default/ppo"]["rows"]] == [91.4, 91.5, 91.6]
     assert data["claims"]["default"]["return"] != first["claims"]["default"]["return"]  # judged on the new PPO
+    assert set(data["claims"]) == {"default", "mass-change"} and data["machine"] == first["machine"]
     assert data["settings"]["argv"] == first["settings"]["argv"] and data["settings"]["budget_minutes"] == 15.0
     assert [r["runs"] for r in data["reruns"]] == [["default/ppo", "mass-change/sac"]]
-    assert 600.0 - 2 * 60.0 < data["total_wall_s"] < 600.0  # the replaced runs' time out, the new (fake) time in
+    # The replaced runs' 2 x 60 s are out; the time spent since (the fake runs take none) is in.
+    assert 600.0 - 2 * 60.0 <= data["total_wall_s"] < 600.0 - 2 * 60.0 + 30.0
     md = (out / "claims.md").read_text()
-    assert "Made by `python -m benchmarks.claims --seeds 3 --conditions mass-change`" in md
+    assert "Made by `python -m benchmarks.claims --seeds 3 --conditions mass-change` in " in md
+    assert "(the reruns below included) on\n2 CPU cores (x86_64, jax 0)" in md  # the first command's machine
     assert "--rerun default/ppo mass-change/sac` trained default/ppo, mass-change/sac again" in md
-    assert "budget 50 min a run); the other runs are the first command's" in md
+    assert "budget 50 min a run); the runs it did not name were kept as they were" in md
     assert "| default | ppo | 3 |" in md and "| 100 s (budget of 50 min) |" in md
     assert not (out / "partial.json").exists()
+
+    with pytest.raises(SystemExit) as exit_:  # a finished run has nothing to resume: refused, not trained again
+        claims.main([*flags, "--resume"])
+    assert exit_.value.code == 2 and len(trained) == 4
+    with pytest.raises(SystemExit, match=r"conditions: \['mass-change'\] -> \['friction-0.6'\]"):
+        claims.main([*flags, "--rerun", "default/ppo", "--conditions", "friction-0.6"])
+    assert claims.main([*flags, "--rerun", "default/ppo", "default/ppo"]) == 0  # named twice, trained once
+    data = json.loads((out / "claims.json").read_text())
+    assert trained[4:] == ["default/ppo"] and data["reruns"][-1]["runs"] == ["default/ppo"]
 
 
 @pytest.mark.parametrize("extra, named", [
     (["--rerun", "default/dqn"], "claims.json; its runs: ['default/ppo']"),
     (["--rerun", "default/ppo", "--resume"], "--rerun starts from --out's finished claims.json"),
+    (["--rerun", "default/ppo", "--from-json", "x.json"], "--rerun starts from --out's finished claims.json"),
 ])
 def test_a_bad_rerun_is_refused_naming_what_is_allowed(extra, named, tmp_path, capsys):
     from benchmarks import claims
@@ -287,6 +304,9 @@ def test_a_bad_rerun_is_refused_naming_what_is_allowed(extra, named, tmp_path, c
     with pytest.raises(SystemExit) as exit_:
         claims.main(["--out", str(out), "--rerun", "default/ppo"])
     assert exit_.value.code == 2 and "is not a file" in capsys.readouterr().err  # nothing finished to rerun
+    with pytest.raises(SystemExit) as exit_:
+        claims.main(["--rerun", "default/ppo"])
+    assert exit_.value.code == 2 and "--rerun needs --out naming the folder" in capsys.readouterr().err
     out.mkdir()
     runs = {"default/ppo": _run("default", "ppo", _rows([4.6], [0.9], [88.0]))}
     (out / "claims.json").write_text(json.dumps({"settings": {}, "runs": runs}))

@@ -24,22 +24,35 @@ def test_permutation_is_jaxs_bit_for_bit(n, seed):
     np.testing.assert_array_equal(permutation(key, n), jax.random.permutation(key, n))
 
 
+def _first_round_ties(key: jax.Array, n: int) -> bool:
+    """Whether the first sort of jax.random.permutation(key, n) meets equal 32-bit keys."""
+    bits = np.asarray(jax.random.bits(jax.random.split(key)[1], (n,), jnp.uint32))
+    return len(np.unique(bits)) < n
+
+
 @pytest.mark.parametrize("n", [32768, PACKED_LIMIT])  # PPO's default rollout, and the largest packed size
 def test_permutation_at_ppos_rollout_size_and_the_packing_limit(n):
-    for seed in range(3):
+    # Seeds 0-2, and the first seed whose first round meets equal keys (at these sizes ~0.1-0.5 pairs a round).
+    tied = next(s for s in range(100) if _first_round_ties(jax.random.key(s), n))
+    for seed in (0, 1, 2, tied):
         key = jax.random.key(seed)
         ours = permutation(key, n)
         assert ours.dtype == jax.random.permutation(key, n).dtype
         np.testing.assert_array_equal(ours, jax.random.permutation(key, n))
 
 
-def test_permutation_takes_raw_keys_and_falls_back_above_the_limit():
+def test_permutation_takes_raw_keys_and_leaves_large_n_to_jax(monkeypatch):
     raw = jax.random.PRNGKey(7)
-    np.testing.assert_array_equal(permutation(raw, 1000), jax.random.permutation(raw, 1000))
+    for n in (1000, 32768):
+        np.testing.assert_array_equal(permutation(raw, n), jax.random.permutation(raw, n))
     big = PACKED_LIMIT + 1  # (rank, index) no longer fit in 32 bits: jax's own sorts run
-    np.testing.assert_array_equal(permutation(raw, big), jax.random.permutation(raw, big))
     with pytest.raises(ValueError, match=f"n={big} exceeds {PACKED_LIMIT}"):
         stable_argsort(jnp.zeros(big, jnp.uint32))
+    calls = []
+    monkeypatch.setattr(jax.random, "permutation", lambda key, n: calls.append(n) or jnp.arange(n))
+    permutation(raw, big)
+    permutation(raw, PACKED_LIMIT)
+    assert calls == [big]
 
 
 @given(st.sampled_from(SIZES).flatmap(lambda n: st.lists(st.integers(0, 6), min_size=n, max_size=n)))

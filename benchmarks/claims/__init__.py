@@ -36,6 +36,8 @@ from benchmarks.smoke import tiny_training
 __all__ = ["main"]
 
 MAIN_VARIANTS = ("seac", "sac", "ppo", "seac+moseac")
+BREAKING = tuple(c for c in CONDITIONS if c != "default")
+"""The conditions where the claims may break (all but the default physics)."""
 CONDITION_VARIANTS = ("seac", "seac+moseac", "sac")
 DEFAULT_SWEEP = ("alpha_time=4,8,16", "alpha_energy=0.5,1")
 TINY_TASKS = 32
@@ -52,13 +54,15 @@ def _parse(argv) -> argparse.Namespace:
     parser.add_argument("--sweep-seeds", type=int, default=3, help="seeds per setting of the reward-weight sweep (default 3)")
     parser.add_argument("--sweep", action="append", default=None, metavar="FIELD=V1,V2",
                         help=f"SEAC's reward-weight sweep (repeatable; default {' '.join(DEFAULT_SWEEP)}, "
-                        "or with --resume the resumed run's)")
-    parser.add_argument("--conditions", nargs="*", default=[c for c in CONDITIONS if c != "default"],
-                        help=f"breaking conditions to run (default all: {', '.join(c for c in CONDITIONS if c != 'default')})")
+                        "or with --resume or --rerun the run's own)")
+    parser.add_argument("--conditions", nargs="*", default=None,
+                        help=f"breaking conditions to run (default all: {', '.join(BREAKING)}; with --resume or "
+                        "--rerun the run's own)")
     parser.add_argument("--budget-minutes", type=float, default=60.0,
                         help="wall-clock cap per run (all its seeds); a run that reaches it stops at its next "
                         "evaluation and the runs table says so (default 60: on 2 CPU cores SEAC's default preset "
-                        "with 5 seeds takes ~20, PPO's ~46; the paper preset is the run it is for)")
+                        "with 5 seeds takes ~20, PPO's ~36 alone, more beside other work; the paper preset is the "
+                        "run it is for)")
     parser.add_argument("--tiny", action="store_true", help="a few thousand steps per run, two seeds (smoke test)")
     parser.add_argument("--from-json", default=None, help="redraw claims.md from its claims.json, no training")
     parser.add_argument("--resume", action="store_true",
@@ -73,15 +77,20 @@ def _parse(argv) -> argparse.Namespace:
             parser.error(f"--{name.replace('_', '-')}={getattr(args, name)} must be >= 1")
     if not args.budget_minutes > 0:
         parser.error(f"--budget-minutes={args.budget_minutes} must be > 0")
-    unknown = [c for c in args.conditions if c not in CONDITIONS or c == "default"]
+    unknown = [c for c in args.conditions or [] if c not in BREAKING]
     if unknown:
-        parser.error(f"--conditions {unknown} unknown; allowed: {[c for c in CONDITIONS if c != 'default']}")
+        parser.error(f"--conditions {unknown} unknown; allowed: {list(BREAKING)}")
     args.finished = _finished_for_rerun(parser, args) if args.rerun else None
-    if args.sweep is None and args.resume and args.out and not args.from_json:
-        kept = PartialRun.kept_settings(args.out)  # a resumed run keeps the sweep it started with
-        args.sweep = [f"{k}={','.join(map(str, vs))}" for k, vs in kept["sweep"].items()] if kept else None
-    if args.sweep is None and args.finished:  # so does a rerun
-        args.sweep = [f"{k}={','.join(map(str, vs))}" for k, vs in args.finished["settings"]["sweep"].items()]
+    resuming = args.resume and args.out and not args.from_json
+    if resuming and PartialRun.kept_settings(args.out) is None and os.path.isfile(os.path.join(args.out, "claims.json")):
+        parser.error(f"--resume: {args.out!r} holds a finished claims.json and no partial.json: nothing to resume "
+                     "(training it all again would overwrite it; --rerun RUN trains runs of it again)")
+    # A resumed run or a rerun keeps the sweep and conditions it started with.
+    kept = args.finished["settings"] if args.finished else PartialRun.kept_settings(args.out) if resuming else None
+    if kept and args.sweep is None:
+        args.sweep = [f"{k}={','.join(map(str, vs))}" for k, vs in kept["sweep"].items()]
+    if args.conditions is None:
+        args.conditions = list((kept or {}).get("conditions") or BREAKING)
     try:
         args.sweep = parse_sweep(args.sweep or list(DEFAULT_SWEEP))
         Members.of(config_for("default", "seac"), [0], args.sweep)  # a bad field fails now, not after hours
@@ -95,11 +104,14 @@ def _finished_for_rerun(parser: argparse.ArgumentParser, args: argparse.Namespac
     if args.resume or args.from_json:
         parser.error("--rerun starts from --out's finished claims.json; it takes neither --resume (a killed "
                      "rerun goes on with --resume alone) nor --from-json")
-    path = os.path.join(args.out or "", "claims.json")
-    if not args.out or not os.path.isfile(path):
+    if not args.out:
+        parser.error("--rerun needs --out naming the folder of a finished claims run")
+    path = os.path.join(args.out, "claims.json")
+    if not os.path.isfile(path):
         parser.error(f"--rerun needs --out naming a finished claims run; {path!r} is not a file")
     with open(path) as f:
         finished = json.load(f)
+    args.rerun = list(dict.fromkeys(args.rerun))  # a run named twice trains once
     unknown = [name for name in args.rerun if name not in finished["runs"]]
     if unknown:
         parser.error(f"--rerun {unknown} not in {path}; its runs: {list(finished['runs'])}")
@@ -123,7 +135,8 @@ def judged_so_far(partial: dict) -> dict:
         raise SystemExit(f"error: nothing to judge yet: the default physics' runs are not all done "
                          f"(pending: {', '.join(name for c, name in pending if c == 'default')})")
     done = [c for c in partial["settings"]["conditions"] if c not in unfinished]
-    return {**partial, "claims": judge_all(partial["runs"], done), "total_wall_s": partial["elapsed_s"],
+    return {**partial, "claims": judge_all(partial["runs"], done),
+            "total_wall_s": partial.get("wall_s_before", 0.0) + partial["elapsed_s"],
             "pending": [name for _, name in pending]}
 
 
@@ -139,7 +152,8 @@ def collect(args: argparse.Namespace, say) -> dict:
     # run records the one it trained under and whether it stopped at it.
     same = ("seeds", "condition_seeds", "sweep_seeds", "sweep", "tiny")
     if args.finished:  # a rerun: the finished run's settings must be these, and its command stays its own
-        PartialRun.check_same(args.finished["settings"], settings, same, os.path.join(args.out, "claims.json"))
+        PartialRun.check_same(args.finished["settings"], settings, (*same, "conditions"),
+                              os.path.join(args.out, "claims.json"))
         settings |= {k: args.finished["settings"][k] for k in ("argv", "budget_minutes")}
     partial = PartialRun(args.out, settings, same, args.resume, say)
     data = {"settings": settings, "machine": machine_info(),
@@ -154,9 +168,12 @@ def collect(args: argparse.Namespace, say) -> dict:
                                                                 "code": code_version(), "machine": machine_info(),
                                                                 "budget_minutes": args.budget_minutes}],
                  "wall_s_before": args.finished["total_wall_s"] - replaced_s}
-    elif data["reruns"]:  # a killed rerun, resumed: the page still names the command that began it all
+        partial.keep(data, "rerun started")  # so that a rerun killed in its first run can --resume
+    elif data["reruns"]:  # a killed rerun, resumed: the page still names the command and machine that began it all
         settings |= {k: partial.restored("settings")[k] for k in ("argv", "budget_minutes")}
-    for condition, variant, seeds, sweep in plan(settings | {"sweep": args.sweep}):
+        data["machine"] = partial.restored("machine")
+    runs = plan(settings | {"sweep": args.sweep})
+    for condition, variant, seeds, sweep in runs:
         name = run_label(condition, variant, sweep)
         if name in data["runs"]:
             continue
@@ -167,8 +184,8 @@ def collect(args: argparse.Namespace, say) -> dict:
                                                sweep=sweep, episodes=TINY_TASKS if args.tiny else EVAL_TASKS,
                                                **overrides(variant))
         partial.keep(data, name)
-    order = [run_label(c, v, sweep) for c, v, _, sweep in plan(settings | {"sweep": args.sweep})]
-    data["runs"] = dict(sorted(data["runs"].items(), key=lambda kv: order.index(kv[0]) if kv[0] in order else len(order)))
+    order = {run_label(c, v, sweep): i for i, (c, v, _, sweep) in enumerate(runs)}
+    data["runs"] = dict(sorted(data["runs"].items(), key=lambda kv: order.get(kv[0], len(order))))
     data["claims"] = judge_all(data["runs"], args.conditions)
     data["total_wall_s"] = data.pop("wall_s_before") + partial.elapsed()
     partial.finish()

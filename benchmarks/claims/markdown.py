@@ -9,6 +9,7 @@ import os
 from benchmarks.claims.intervals import Interval, mean_interval
 from benchmarks.claims.runs import CONDITIONS, setting_rows
 from benchmarks.claims.verdicts import RETURN_MARGIN, STEPS, TIME, TIME_MARGIN_S, values
+from benchmarks.results_io import commit_label
 
 CLAIM_TITLES = {
     "fewer_steps": "1. SEAC needs fewer control steps than SAC at 5 Hz",
@@ -144,21 +145,22 @@ def _reruns(data: dict) -> str:
     """A paragraph naming the runs trained again after the first command (empty if none)."""
     lines = []
     for r in data.get("reruns", []):
-        commit = (r["code"]["commit"] or "outside git")[:7] + (" with changes" if r["code"]["changed"] else "")
+        commit = commit_label(r["code"]) or "outside git"
         lines.append(f"Then `python -m benchmarks.claims {shlex.join(r['argv'])}` trained {', '.join(r['runs'])} "
                      f"again ({r['date']}, commit {commit}, {r['machine']['cpu_count']} CPU cores, budget "
-                     f"{r['budget_minutes']:g} min a run); the other runs are the first command's.")
+                     f"{r['budget_minutes']:g} min a run); the runs it did not name were kept as they were.")
     return "\n" + "\n".join(lines) + "\n" if lines else ""
 
 
 def write_markdown(data: dict, figure: str | None) -> str:
     """claims.md's text."""
     s, m = data["settings"], data["machine"]
+    reruns_too = " (the reruns below included)" if data.get("reruns") else ""
     conditions = [c for c in data["claims"] if c != "default"]
     picture = f"![trade-off]({figure})\n" if figure else "(matplotlib is not installed: no figure)\n"
     return f"""# The paper's claims, tested with seeds
 
-Made by `python -m benchmarks.claims {shlex.join(s['argv'])}` in {data['total_wall_s'] / 60:.1f} minutes on
+Made by `python -m benchmarks.claims {shlex.join(s['argv'])}` in {data['total_wall_s'] / 60:.1f} minutes{reruns_too} on
 {m['cpu_count']} CPU cores ({m['machine']}, jax {m['jax_version']}). Every number is in `claims.json`;
 `python -m benchmarks.claims --from-json claims.json` redraws this page.
 {_reruns(data)}{_pending(data)}

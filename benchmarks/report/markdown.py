@@ -6,6 +6,7 @@ import json
 import os
 
 from benchmarks.report.figures import draw_all
+from benchmarks.results_io import commit_label
 from benchmarks.report.labels import LABELS, task_counts
 from benchmarks.report.tables import peer_table, race_table, results_table, throughput_tables, time_to_table
 
@@ -96,7 +97,7 @@ def race_section(data: dict) -> str:
         return ""
     r = data["race"]
     source = f"From `{r['source']}`, made" if r.get("source") else "Made"
-    commit = (r.get("code") or {}).get("commit")
+    commit = commit_label(r.get("code"))
     return f"""
 ## The race to {r['level']:.0%} success: one seed per run, nothing compiled (`python -m benchmarks.race`)
 
@@ -106,7 +107,7 @@ with an empty compilation cache, then again with the cache that run filled, as a
 finds it), both evaluate {'16' if r['tiny'] else '1 000'} fresh tasks at the same env steps (ours at the spacing of
 Brax's evaluations), and each stops at its first evaluation at or above {r['level']:.0%} (budget
 {r['budget_s'] / 60:.3g} min). A time runs from the trainer's call until that evaluation's result is known.
-{source} on {r['cpu_count']} CPU cores{f' at commit {commit[:7]}' if commit else ''}.
+{source} on {r['cpu_count']} CPU cores{f' at commit {commit}' if commit else ''}.
 
 {race_table(r)}
 """
@@ -120,8 +121,8 @@ def claims_section(data: dict) -> str:
 
     c = data["claims"]
     s = c["settings"]
-    reruns = "".join(f" Trained again: {', '.join(r['runs'])} on {r['date']} (commit {(r['code']['commit'] or '?')[:7]})."
-                     for r in c.get("reruns", []))
+    reruns = "".join(f" Trained again: {', '.join(r['runs'])} on {r['date']} "
+                     f"(commit {commit_label(r['code']) or 'outside git'})." for r in c.get("reruns", []))
     return f"""
 ## The paper's claims, tested with seeds (`python -m benchmarks.claims`)
 
