@@ -40,6 +40,8 @@ BREAKING = tuple(c for c in CONDITIONS if c != "default")
 """The conditions where the claims may break (all but the default physics)."""
 CONDITION_VARIANTS = ("seac", "seac+moseac", "sac")
 DEFAULT_SWEEP = ("alpha_time=4,8,16", "alpha_energy=0.5,1")
+FIRST_COMMANDS = ("argv", "budget_minutes")
+"""Settings a rerun keeps from the command that made the finished run (the page names that one)."""
 TINY_TASKS = 32
 """Tasks a --tiny run evaluates each seed on (its evaluation program plays 16 at a time)."""
 
@@ -80,13 +82,16 @@ def _parse(argv) -> argparse.Namespace:
     unknown = [c for c in args.conditions or [] if c not in BREAKING]
     if unknown:
         parser.error(f"--conditions {unknown} unknown; allowed: {list(BREAKING)}")
+    if args.rerun:
+        args.rerun = list(dict.fromkeys(args.rerun))  # a run named twice trains once
     args.finished = _finished_for_rerun(parser, args) if args.rerun else None
     resuming = args.resume and args.out and not args.from_json
-    if resuming and PartialRun.kept_settings(args.out) is None and os.path.isfile(os.path.join(args.out, "claims.json")):
+    left = PartialRun.kept_settings(args.out) if resuming else None  # what a killed run left
+    if resuming and left is None and os.path.isfile(os.path.join(args.out, "claims.json")):
         parser.error(f"--resume: {args.out!r} holds a finished claims.json and no partial.json: nothing to resume "
                      "(training it all again would overwrite it; --rerun RUN trains runs of it again)")
     # A resumed run or a rerun keeps the sweep and conditions it started with.
-    kept = args.finished["settings"] if args.finished else PartialRun.kept_settings(args.out) if resuming else None
+    kept = args.finished["settings"] if args.finished else left
     if kept and args.sweep is None:
         args.sweep = [f"{k}={','.join(map(str, vs))}" for k, vs in kept["sweep"].items()]
     if args.conditions is None:
@@ -111,7 +116,6 @@ def _finished_for_rerun(parser: argparse.ArgumentParser, args: argparse.Namespac
         parser.error(f"--rerun needs --out naming a finished claims run; {path!r} is not a file")
     with open(path) as f:
         finished = json.load(f)
-    args.rerun = list(dict.fromkeys(args.rerun))  # a run named twice trains once
     unknown = [name for name in args.rerun if name not in finished["runs"]]
     if unknown:
         parser.error(f"--rerun {unknown} not in {path}; its runs: {list(finished['runs'])}")
@@ -154,7 +158,7 @@ def collect(args: argparse.Namespace, say) -> dict:
     if args.finished:  # a rerun: the finished run's settings must be these, and its command stays its own
         PartialRun.check_same(args.finished["settings"], settings, (*same, "conditions"),
                               os.path.join(args.out, "claims.json"))
-        settings |= {k: args.finished["settings"][k] for k in ("argv", "budget_minutes")}
+        settings |= {k: args.finished["settings"][k] for k in FIRST_COMMANDS}
     partial = PartialRun(args.out, settings, same, args.resume, say)
     data = {"settings": settings, "machine": machine_info(),
             "runs": partial.restored("runs", {}), "reruns": partial.restored("reruns", []),
@@ -170,7 +174,7 @@ def collect(args: argparse.Namespace, say) -> dict:
                  "wall_s_before": args.finished["total_wall_s"] - replaced_s}
         partial.keep(data, "rerun started")  # so that a rerun killed in its first run can --resume
     elif data["reruns"]:  # a killed rerun, resumed: the page still names the command and machine that began it all
-        settings |= {k: partial.restored("settings")[k] for k in ("argv", "budget_minutes")}
+        settings |= {k: partial.restored("settings")[k] for k in FIRST_COMMANDS}
         data["machine"] = partial.restored("machine")
     runs = plan(settings | {"sweep": args.sweep})
     for condition, variant, seeds, sweep in runs:

@@ -6,9 +6,9 @@ import json
 import os
 
 from benchmarks.report.figures import draw_all
-from benchmarks.results_io import commit_label
 from benchmarks.report.labels import LABELS, task_counts
 from benchmarks.report.tables import peer_table, race_table, results_table, throughput_tables, time_to_table
+from benchmarks.results_io import commit_label
 
 
 def write_markdown(data: dict, out_dir: str, figures: dict[str, str]) -> str:
