@@ -4,10 +4,26 @@ cached in memory, so what it measures is what a new process of a user's pays."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
 RESULT_PREFIX = "RESULT "
+DEVICE_COUNT_FLAG = "--xla_force_host_platform_device_count"
+
+
+def with_cpu_devices(count: int | None, environ: dict[str, str] | None = None) -> dict[str, str]:
+    """A child's environment (from ``environ``, default ours) whose JAX sees ``count`` CPU
+    devices (None: one, JAX's default), every other XLA flag kept as it was."""
+    env = dict(os.environ if environ is None else environ)
+    flags = [f for f in env.get("XLA_FLAGS", "").split() if not f.startswith(DEVICE_COUNT_FLAG + "=")]
+    if count is not None:
+        flags.append(f"{DEVICE_COUNT_FLAG}={count}")
+    if flags:
+        env["XLA_FLAGS"] = " ".join(flags)
+    else:
+        env.pop("XLA_FLAGS", None)
+    return env
 
 
 def call_in_fresh_process(module: str, function: str, *args, env: dict[str, str] | None = None) -> dict:

@@ -28,6 +28,7 @@ import sys
 import tempfile
 import time
 
+from benchmarks.fresh_process import with_cpu_devices
 from benchmarks.results_io import write_result
 
 
@@ -174,12 +175,12 @@ def main(argv=None) -> dict:
 
     common = ["--algos", *args.algos, "--chunks", str(args.chunks), "--process-iterations", str(args.process_iterations),
               *(["--tiny"] if args.tiny else [])]
-    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={max(args.devices)}")
+    env = with_cpu_devices(max(args.devices))
     rows = _spawn(["--worker", "devices", "--devices", *map(str, args.devices), "--seeds", str(args.seeds), *common],
                   env, [None])
     cores = os.cpu_count() or 1
     for p in args.processes:
-        env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+        env = with_cpu_devices(None)
         pinned = [i if p <= cores else None for i in range(p)]
         argv = ["--worker", "process", "--num-processes", str(p), *common]
         if p > 1:

@@ -21,6 +21,7 @@ import sys
 import jax
 import pytest
 
+from benchmarks.fresh_process import with_cpu_devices
 from seac_jax import train as train_module
 from seac_jax.algos import make_algorithm
 from seac_jax.data_parallel import layout_problem, mesh_over, state_shardings
@@ -101,7 +102,7 @@ def test_bad_device_and_process_flags_exit_2_naming_the_value(flags, needle, tmp
 @pytest.mark.slow  # ~5 min: compiles every program again for 2 devices
 def test_two_devices_train_as_one_within_tolerance(tmp_path):
     out = tmp_path / "out.json"
-    env = dict(os.environ, XLA_FLAGS=f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2")
+    env = with_cpu_devices(2)
     proc = subprocess.run(
         [sys.executable, "-m", "tests.data_parallel_check", "2", str(out), str(tmp_path / "run")],
         capture_output=True, text=True, timeout=1200, env=env, cwd=os.path.dirname(os.path.dirname(__file__)),
