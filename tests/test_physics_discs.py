@@ -107,6 +107,7 @@ def test_curved_crashes_match_the_float64_reference():
 
 
 @pytest.mark.slow
+@pytest.mark.arithmetic
 def test_curved_crashes_match_the_float64_reference_over_ten_thousand_phases():
     # The batched path (gathered event solve), as the trainers run it; ~84% keep moving.
     _check(1, 12_500, _step_batch, 1250, least_valid=10_000)
