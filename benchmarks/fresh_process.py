@@ -13,10 +13,11 @@ DEVICE_COUNT_FLAG = "--xla_force_host_platform_device_count"
 
 
 def with_cpu_devices(count: int | None, environ: dict[str, str] | None = None) -> dict[str, str]:
-    """A child's environment (from ``environ``, default ours) whose JAX sees ``count`` CPU
-    devices (None: one, JAX's default), every other XLA flag kept as it was."""
+    """A child's environment (from ``environ``, default ours) whose XLA_FLAGS give ``count``
+    CPU devices (None: one, JAX's default; JAX_NUM_CPU_DEVICES, if set, overrides it), every
+    other XLA flag kept as it was."""
     env = dict(os.environ if environ is None else environ)
-    flags = [f for f in env.get("XLA_FLAGS", "").split() if not f.startswith(DEVICE_COUNT_FLAG + "=")]
+    flags = [f for f in env.get("XLA_FLAGS", "").split() if f.split("=", 1)[0].lstrip("-") != DEVICE_COUNT_FLAG.lstrip("-")]
     if count is not None:
         flags.append(f"{DEVICE_COUNT_FLAG}={count}")
     if flags:

@@ -19,7 +19,8 @@ from seac_jax import compilation_cache
 # user's own cache is left alone): many tests build the same env and trainer programs,
 # and the session and its subprocesses then compile each one once. Subprocesses
 # inherit it through the environment variable. SEAC_JAX_TEST_CACHE names a directory to
-# use instead, kept afterwards (.ci/run shares one between the default and slow runs).
+# use instead, kept afterwards (.ci/run shares one between its runs; JAX keys each program by
+# the XLA flags too, so a run loads only what one with the same flags compiled).
 _SESSION_CACHE = os.environ.get("SEAC_JAX_TEST_CACHE") or tempfile.mkdtemp(prefix="seac_jax_tests_xla_")
 if not os.environ.get("SEAC_JAX_TEST_CACHE"):
     atexit.register(shutil.rmtree, _SESSION_CACHE, ignore_errors=True)

@@ -17,3 +17,5 @@ def test_no_count_leaves_jaxs_default_and_no_empty_flags():
     assert with_cpu_devices(None, {"XLA_FLAGS": "--xla_force_host_platform_device_count=4"}) == {}
     assert with_cpu_devices(None, {"XLA_FLAGS": "--a=1  --xla_force_host_platform_device_count=8"}) == {"XLA_FLAGS": "--a=1"}
     assert with_cpu_devices(3, {}) == {"XLA_FLAGS": "--xla_force_host_platform_device_count=3"}
+    # A single-dash spelling (XLA reads it too) is replaced as well.
+    assert with_cpu_devices(2, {"XLA_FLAGS": "-xla_force_host_platform_device_count=4"})["XLA_FLAGS"].count("device_count") == 1
