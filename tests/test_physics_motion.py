@@ -10,6 +10,8 @@ import pytest
 from seac_jax.env import EnvParams
 from seac_jax.physics import motion
 
+from .rounding import COMPILATIONS, run_compiled
+
 P = EnvParams()
 K = P.friction_coefficient * P.gravity
 
@@ -66,10 +68,12 @@ def test_arc_closed_form_solves_the_equations_of_motion():
     assert checked > 40
 
 
+@pytest.mark.parametrize("compilation", COMPILATIONS)
 @pytest.mark.parametrize("speed_power", [1.0, 4.0])
-def test_phase_end_meets_its_conditions(speed_power):
+def test_phase_end_meets_its_conditions(speed_power, compilation):
     # The phase ends when the time is up (t = T), at a stop (speed 0) or at the onset of
-    # the speed limit (speed = v_max, earlier than T); never later than T.
+    # the speed limit (speed = v_max, earlier than T); never later than T. However the
+    # program rounds (tests/rounding.py).
     vel, force = random_phases(1, 20000, speed_power)
     time_left = np.random.default_rng(2).uniform(0.01, 1.0, len(vel)).astype(np.float32)
 
@@ -79,7 +83,7 @@ def test_phase_end_meets_its_conditions(speed_power):
         pt = motion.point_on(ph, end.q)
         return ph.kind, end.time, pt.t, jnp.sqrt(pt.vx**2 + pt.vy**2), end.q
 
-    kind, time, t, speed, q = (np.asarray(x) for x in jax.jit(jax.vmap(run))(vel, force, time_left))
+    kind, time, t, speed, q = (np.asarray(x) for x in run_compiled(jax.vmap(run), vel, force, time_left, compilation=compilation))
     assert np.all(time <= time_left * (1 + 1e-6))
     assert np.all(speed <= P.max_speed * (1 + 1e-5))
     arc = kind == motion.ARC

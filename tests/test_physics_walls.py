@@ -5,13 +5,16 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from seac_jax.physics import motion, walls
 
+from .rounding import COMPILATIONS, run_compiled
 from .test_physics_motion import K, P, random_phases
 
 
-def test_wall_contact_is_the_first_crossing_and_lies_on_the_wall():
+@pytest.mark.parametrize("compilation", COMPILATIONS)
+def test_wall_contact_is_the_first_crossing_and_lies_on_the_wall(compilation):
     rng = np.random.default_rng(5)
     n = 4000
     vel, force = random_phases(6, n)
@@ -30,7 +33,7 @@ def test_wall_contact_is_the_first_crossing_and_lies_on_the_wall():
         before = jax.vmap(lambda fr: motion.point_on(ph, motion.param_at_time(ph, fr * t_hit * 0.999)).px)(fractions)
         return q, wall, at.px, before, end_pt.px
 
-    q, wall, x_at, before, x_end = (np.asarray(a) for a in jax.jit(jax.vmap(run))(start, vel, force, time_left))
+    q, wall, x_at, before, x_end = (np.asarray(a) for a in run_compiled(jax.vmap(run), start, vel, force, time_left, compilation=compilation))
     hit = np.isfinite(q)
     assert hit.sum() > 200
     np.testing.assert_allclose(x_at[hit], wall[hit], atol=2e-5)

@@ -4,6 +4,7 @@
   motion at the speed limit) and its end (time up, stop, onset of the speed limit).
 * ``walls``: everything the walls do (contacts, held force, velocity into a wall).
 * ``discs``: touches of the round obstacle and goal along a phase.
+* ``brackets``: the Newton step the event solvers (phase end, walls, discs) keep in a bracket.
 * ``phases``: the phase loop of one control step for one body.
 * ``batched``: the same loop for a batch, gathering the rows that need costly work.
 * ``step``: ``StepOutcome`` and the ``simulate_*`` entry points the env uses.

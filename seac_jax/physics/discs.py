@@ -25,6 +25,7 @@ import jax.numpy as jnp
 
 from seac_jax.env_params import EnvParams
 from seac_jax.physics import motion
+from seac_jax.physics.brackets import bracketed_step
 from seac_jax.physics.motion import Phase, PointOnPhase
 from seac_jax.trace_cache import trace_cache
 
@@ -200,7 +201,7 @@ def _refine(ph: Phase, q_lo, q_hi, frac, c, radius, found) -> PointOnPhase:
         lo, hi = jnp.where(g > 0.0, q, lo), jnp.where(g > 0.0, hi, q)
         slope = 2.0 * ((pt.px - c[0]) * pt.vx + (pt.py - c[1]) * pt.vy) * pt.dt_dq
         new = q - g / jnp.where(slope < 0.0, slope, -1e-30)
-        return i + 1, lo, hi, jnp.where((new > lo) & (new < hi), new, 0.5 * (lo + hi)), best, g_best
+        return i + 1, lo, hi, bracketed_step(q, new, lo, hi), best, g_best
 
     def more(carry):
         return found & (carry[0] < REFINE_ITERS)

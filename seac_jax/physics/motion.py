@@ -28,6 +28,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from seac_jax.physics.brackets import bracketed_step
 from seac_jax.trace_cache import trace_cache
 
 LINE, ARC, SAT = 0, 1, 2
@@ -321,8 +322,7 @@ def _arc_sigma(ph: Phase, time_left):
         lo = jnp.where(t <= time_left, jnp.maximum(lo, sigma), lo)
         hi = jnp.where(t >= time_left, jnp.minimum(hi, sigma), hi)
         new = sigma + jnp.where(near_stop, step_stop, step_t)
-        bad = grows & ~((new >= lo) & (new <= hi))
-        return jnp.where(bad, 0.5 * (lo + hi), jnp.maximum(new, 0.0)), lo, hi
+        return jnp.where(grows, bracketed_step(sigma, new, lo, hi), jnp.maximum(new, 0.0)), lo, hi
 
     # A loop, not unrolled: the compiled program stays small (compile time).
     sigma, _, _ = jax.lax.fori_loop(0, END_ITERS, newton, (sigma, lo, hi))

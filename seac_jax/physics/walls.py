@@ -21,6 +21,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from seac_jax.physics.brackets import bracketed_step
 from seac_jax.physics.motion import ARC, NO_FORCE, REST_SPEED, SAT, Phase, PhaseEnd, PointOnPhase, point_on
 from seac_jax.trace_cache import trace_cache
 
@@ -148,8 +149,7 @@ def _wall_contact(ph: Phase, q_end, half, n, end: PointOnPhase):
         lo = jnp.where(g < 0.0, q, lo)
         slope = v * pt.dt_dq
         new = q - (x - wall) / jnp.where(jnp.abs(slope) > 1e-20, slope, 1e-20)
-        inside = (new >= lo) & (new <= hi)
-        return jnp.where(g == 0.0, q, jnp.where(inside, new, 0.5 * (lo + hi))), lo, hi
+        return jnp.where(g == 0.0, q, bracketed_step(q, new, lo, hi)), lo, hi
 
     q, _, _ = jax.lax.fori_loop(0, WALL_ITERS, newton, (q, lo, hi))
     # The caller puts the body exactly on the wall at this parameter.
