@@ -2,8 +2,8 @@
 
 The event solvers' answers must not hang on how a compilation rounds float32: compiled at
 ``xla_backend_optimization_level`` 0 the rounding differs, which once sent converged
-Newton iterates to a bracket's midpoint (``seac_jax.physics.brackets``). Physics tests run
-their programs both ways.
+Newton iterates to a bracket's midpoint (``seac_jax.physics.brackets``). The phase-end and
+wall-contact tests run their programs both ways.
 """
 
 from __future__ import annotations

@@ -83,7 +83,8 @@ def test_phase_end_meets_its_conditions(speed_power, compilation):
         pt = motion.point_on(ph, end.q)
         return ph.kind, end.time, pt.t, jnp.sqrt(pt.vx**2 + pt.vy**2), end.q
 
-    kind, time, t, speed, q = (np.asarray(x) for x in run_compiled(jax.vmap(run), vel, force, time_left, compilation=compilation))
+    outputs = run_compiled(jax.vmap(run), vel, force, time_left, compilation=compilation)
+    kind, time, t, speed, q = (np.asarray(x) for x in outputs)
     assert np.all(time <= time_left * (1 + 1e-6))
     assert np.all(speed <= P.max_speed * (1 + 1e-5))
     arc = kind == motion.ARC

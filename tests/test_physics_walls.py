@@ -33,7 +33,8 @@ def test_wall_contact_is_the_first_crossing_and_lies_on_the_wall(compilation):
         before = jax.vmap(lambda fr: motion.point_on(ph, motion.param_at_time(ph, fr * t_hit * 0.999)).px)(fractions)
         return q, wall, at.px, before, end_pt.px
 
-    q, wall, x_at, before, x_end = (np.asarray(a) for a in run_compiled(jax.vmap(run), start, vel, force, time_left, compilation=compilation))
+    outputs = run_compiled(jax.vmap(run), start, vel, force, time_left, compilation=compilation)
+    q, wall, x_at, before, x_end = (np.asarray(a) for a in outputs)
     hit = np.isfinite(q)
     assert hit.sum() > 200
     np.testing.assert_allclose(x_at[hit], wall[hit], atol=2e-5)
