@@ -143,8 +143,12 @@ def random_cases(seed, n):
     return pos, vel, force, duration
 
 
+# One jitted batch for every call (its static fields, such as substeps, key its programs).
+SIM_BATCH = jax.jit(jax.vmap(simulate_action, in_axes=(None, 0, 0, 0, 0)))
+
+
 def errors_against_reference(params, cases, reference):
-    pos, vel = jax.jit(jax.vmap(simulate_action, in_axes=(None, 0, 0, 0, 0)))(params, *cases)
+    pos, vel = SIM_BATCH(params, *cases)
     pos, vel = np.asarray(pos, np.float64), np.asarray(vel, np.float64)
     ref_pos, ref_vel = reference
     pos_err = np.linalg.norm(pos - ref_pos, axis=1)
@@ -186,10 +190,12 @@ def test_2d_converges_to_the_exact_solution(random_2d):
     more, _ = errors_against_reference(P.replace(substeps=8), cases, reference)
     assert np.quantile(few, 0.99) > 10 * np.quantile(default, 0.99)
     np.testing.assert_allclose(more, default, atol=1e-6)
-    subset = tuple(c[:80] for c in cases)
-    finer = integrate(P, *subset, dt=4e-6)
-    err_coarse, _ = errors_against_reference(P, subset, tuple(r[:80] for r in reference))
-    err_fine, _ = errors_against_reference(P, subset, finer)
+    # The first 80 cases against a reference of a 5x finer step (the same batch of 600 is
+    # simulated, so its program is the one compiled above).
+    finer = integrate(P, *(c[:80] for c in cases), dt=4e-6)
+    refined = tuple(np.concatenate([f, r[80:]]) for f, r in zip(finer, reference, strict=True))
+    err_coarse = default[:80]
+    err_fine = errors_against_reference(P, cases, refined)[0][:80]
     assert np.mean(err_fine) < 0.5 * np.mean(err_coarse), (np.mean(err_fine), np.mean(err_coarse))
 
 
