@@ -4,8 +4,9 @@
 
 Runs deterministic episodes and prints success, crash and time-out rates, mean return,
 mean/median/p90 control steps per task, mean task time, energy per task, decision FLOPs
-and parameter bytes, and the crash rates of the near-path tasks (whose obstacle lies on or
-near the straight way to the goal, where nearly all crashes happen) and of the others.
+and parameter bytes, the crash rates of the near-path tasks (whose obstacle lies on or
+near the straight way to the goal, where nearly all crashes happen) and of the others, and
+how many crashes each control step had.
 ``--trace K`` also writes K episode traces (positions, durations and forces per step) as
 JSON beside the results, for plots.
 """
@@ -90,12 +91,20 @@ def near_path_rates(metrics: EvalMetrics, clearance: np.ndarray) -> dict:
     return {"near_path_tasks": float(near.mean()), "near_path_crash_rate": rate(near), "other_crash_rate": rate(~near)}
 
 
+def crashes_by_step(metrics: EvalMetrics) -> list[int]:
+    """How many tasks crashed in each control step: entry k counts the crashes in step k + 1."""
+    crashed = np.asarray(metrics.crashed) > 0.5
+    steps = np.asarray(metrics.control_steps)[crashed].astype(np.int64)
+    return np.bincount(steps - 1).tolist() if steps.size else []
+
+
 def evaluate_policy(policy: LoadedPolicy, episodes: int, seed: int) -> dict:
     """Deterministic episodes on fresh tasks drawn from ``seed``; returns the summary."""
     metrics, tasks = outcomes(policy, episodes, seed)
     out = summarize(metrics)
     clearance = path_clearance(tasks.start, tasks.goal, tasks.obstacle, env_for(policy).params.obstacle_radius)
     out.update(near_path_rates(metrics, clearance))
+    out.update(crashes_by_step=crashes_by_step(metrics))
     out.update(decision_flops=policy.decision_flops, param_bytes=policy.param_bytes, seed=seed)
     return out
 

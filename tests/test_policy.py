@@ -113,6 +113,7 @@ def test_evaluate_matches_a_hand_counted_case(tmp_path, capsys):
     near = clearance < evaluate_module.NEAR_PATH_CLEARANCE
     assert result["near_path_tasks"] == pytest.approx(near.mean())
     assert result["other_crash_rate"] == 0.0 and result["near_path_crash_rate"] in (None, 0.0)
+    assert result["crashes_by_step"] == []
     assert "success_rate" in capsys.readouterr().out
 
 
@@ -139,6 +140,14 @@ def test_near_path_rates_count_by_hand():
     assert rates == {"near_path_tasks": 0.5, "near_path_crash_rate": 2 / 3, "other_crash_rate": 1 / 3}
     none_near = evaluate_module.near_path_rates(metrics, clearance + 1.0)
     assert none_near == {"near_path_tasks": 0.0, "near_path_crash_rate": None, "other_crash_rate": 0.5}
+
+
+def test_crashes_are_counted_by_the_control_step_they_ended_in():
+    crashed = np.array([1.0, 0.0, 1.0, 1.0, 0.0, 1.0])
+    steps = np.array([1, 1, 3, 1, 7, 3])  # the tasks that did not crash are left out
+    metrics = EvalMetrics(*([crashed] * 4), steps, crashed, crashed)
+    assert evaluate_module.crashes_by_step(metrics) == [2, 0, 2]
+    assert evaluate_module.crashes_by_step(metrics._replace(crashed=np.zeros(6))) == []
 
 
 def test_evaluate_traces_and_bad_input(tmp_path, capsys):
