@@ -144,7 +144,7 @@ def test_near_path_rates_count_by_hand():
 
 def test_crashes_are_counted_by_the_control_step_they_ended_in():
     crashed = np.array([1.0, 0.0, 1.0, 1.0, 0.0, 1.0])
-    steps = np.array([1, 1, 3, 1, 7, 3])  # the tasks that did not crash are left out
+    steps = np.array([1, 1, 3, 1, 7, 3], np.float32)  # float32, as the rollout counts them
     metrics = EvalMetrics(*([crashed] * 4), steps, crashed, crashed)
     assert evaluate_module.crashes_by_step(metrics) == [2, 0, 2]
     assert evaluate_module.crashes_by_step(metrics._replace(crashed=np.zeros(6))) == []
