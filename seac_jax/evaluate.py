@@ -95,7 +95,7 @@ def crashes_by_step(metrics: EvalMetrics) -> list[int]:
     """How many tasks crashed in each control step: entry k counts the crashes in step k + 1."""
     crashed = np.asarray(metrics.crashed) > 0.5
     steps = np.asarray(metrics.control_steps)[crashed].astype(np.int64)
-    return np.bincount(steps - 1).tolist() if steps.size else []
+    return np.bincount(steps - 1).tolist()
 
 
 def evaluate_policy(policy: LoadedPolicy, episodes: int, seed: int) -> dict:
