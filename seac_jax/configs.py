@@ -6,8 +6,8 @@ passed into the jitted code as data, so they can be vmapped over for sweeps with
 recompiling; every other field is static (shapes, counts, switches). The fields shared by
 every algorithm live in :class:`CommonConfig`; :class:`SACConfig` (SEAC, SAC) and
 :class:`PPOConfig` (PPO, elastic PPO) add their own. ``REGISTRY`` says what each algorithm
-name stands for (trainer family, elastic or 5 Hz env, config class); presets are one table
-of overrides.
+name stands for (trainer family, elastic or 5 Hz env, config class); presets are a table
+of overrides per trainer family, with one per algorithm where an algorithm needs its own.
 """
 
 from __future__ import annotations
@@ -373,6 +373,14 @@ PRESETS: dict[tuple[str, str], Callable[[int], dict]] = {
         learning_rate=3e-4, lr_final_fraction=1.0, epochs=10, minibatches=32, entropy_coef=0.0, reward_scale=1.0,
     ),
 }
+# (preset, algorithm) -> values on top of its family's, where one algorithm of a family
+# needs its own.
+ALGO_PRESETS: dict[tuple[str, str], dict] = {
+    # Elastic PPO's crashes are mostly in its first, long step on tasks whose obstacle lies
+    # near the straight way; a smaller trust region with more entropy learns those tasks
+    # better (docs/algorithms.md, "Where elastic PPO crashes").
+    ("default", "eppo"): dict(clip_eps=0.05, entropy_coef=0.01),
+}
 PRESET_NAMES = ("default", "paper")
 
 
@@ -386,7 +394,7 @@ def preset(name: str, algo: str, **overrides) -> Config:
     if unknown:
         raise ValueError(f"unknown config fields {unknown} for algo={algo!r}; valid ones: {sorted(names)}")
     num_envs = overrides.get("num_envs", CommonConfig.num_envs)
-    values = PRESETS[(name, algo_spec.family)](num_envs) | overrides
+    values = PRESETS[(name, algo_spec.family)](num_envs) | ALGO_PRESETS.get((name, algo), {}) | overrides
     return algo_spec.config_class(algo=algo, **values)
 
 

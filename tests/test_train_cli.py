@@ -119,3 +119,11 @@ def test_help_is_generated_from_the_config_fields(algo, field, doc, capsys):
     assert exc.value.code == 0
     out = " ".join(capsys.readouterr().out.split())
     assert field in out and doc in out and "--run-dir" in out and "--resume" in out
+
+
+@pytest.mark.parametrize("algo,clip", [("ppo", "0.1"), ("eppo", "0.05")])
+def test_help_shows_the_algorithms_own_preset_values(algo, clip, capsys):
+    with pytest.raises(SystemExit):
+        train_module.main(["--algo", algo, "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert f"PPO ratio clipping. (default: {clip})" in out
