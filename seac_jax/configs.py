@@ -6,8 +6,8 @@ passed into the jitted code as data, so they can be vmapped over for sweeps with
 recompiling; every other field is static (shapes, counts, switches). The fields shared by
 every algorithm live in :class:`CommonConfig`; :class:`SACConfig` (SEAC, SAC) and
 :class:`PPOConfig` (PPO, elastic PPO) add their own. ``REGISTRY`` says what each algorithm
-name stands for (trainer family, elastic or 5 Hz env, config class); presets are a table
-of overrides per trainer family, with one per algorithm where an algorithm needs its own.
+name stands for (trainer family, elastic or 5 Hz env, config class); presets are one table
+of overrides.
 """
 
 from __future__ import annotations
@@ -362,24 +362,16 @@ PRESETS: dict[tuple[str, str], Callable[[int], dict]] = {
     ),
     # PPO tuned for a 2-core CPU (see the README for measured runs). 80 M transitions: the rare
     # tasks that need a detour are learnt only as the learning rate falls, and a slower fall
-    # learns them better; falling to 1% with ratio clipping 0.1 learns them better still
-    # (docs/algorithms.md, "Where PPO fails").
-    ("default", "ppo"): lambda num_envs: dict(total_steps=80_000_000, lr_final_fraction=0.01, clip_eps=0.1,
-                                              eval_every=2_097_152),
+    # learns them better; falling to 1% with a small trust region (ratio clipping 0.05) and
+    # an entropy bonus of 0.01 learns them better still (docs/ppo_crashes.md).
+    ("default", "ppo"): lambda num_envs: dict(total_steps=80_000_000, lr_final_fraction=0.01, clip_eps=0.05,
+                                              entropy_coef=0.01, eval_every=2_097_152),
     # The paper gives no PPO hyperparameters: common defaults (lr 3e-4, 10 epochs of 32
     # minibatches, (256, 256) networks, constant learning rate).
     ("paper", "ppo"): lambda num_envs: dict(
         total_steps=40_000_000, eval_every=2_097_152, actor_widths=(256, 256), critic_widths=(256, 256),
         learning_rate=3e-4, lr_final_fraction=1.0, epochs=10, minibatches=32, entropy_coef=0.0, reward_scale=1.0,
     ),
-}
-# (preset, algorithm) -> values on top of its family's, where one algorithm of a family
-# needs its own.
-ALGO_PRESETS: dict[tuple[str, str], dict] = {
-    # Elastic PPO's crashes are mostly in its first, long step on tasks whose obstacle lies
-    # near the straight way; a smaller trust region with more entropy learns those tasks
-    # better (docs/algorithms.md, "Where elastic PPO crashes").
-    ("default", "eppo"): dict(clip_eps=0.05, entropy_coef=0.01),
 }
 PRESET_NAMES = ("default", "paper")
 
@@ -394,7 +386,7 @@ def preset(name: str, algo: str, **overrides) -> Config:
     if unknown:
         raise ValueError(f"unknown config fields {unknown} for algo={algo!r}; valid ones: {sorted(names)}")
     num_envs = overrides.get("num_envs", CommonConfig.num_envs)
-    values = PRESETS[(name, algo_spec.family)](num_envs) | ALGO_PRESETS.get((name, algo), {}) | overrides
+    values = PRESETS[(name, algo_spec.family)](num_envs) | overrides
     return algo_spec.config_class(algo=algo, **values)
 
 

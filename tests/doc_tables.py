@@ -100,19 +100,14 @@ def config_table(algo: str) -> str:
     # A preset value that follows num_envs (the paper's update-to-data ratio 1) is shown as such.
     halved = {name: preset(name, algo, num_envs=presets[name].num_envs // 2) for name in PRESET_NAMES}
     algos = typing.get_args(typing.get_type_hints(cls)["algo"])
-    # A value one algorithm of the family sets apart (ALGO_PRESETS) is shown per algorithm.
-    each = {(name, a): preset(name, a) for name in PRESET_NAMES for a in algos}
     rows = []
     for f in dataclasses.fields(cls):
         kind = "traced" if f.metadata.get("traced") else "static"
         cells = []
         for name in PRESET_NAMES:
             value = getattr(presets[name], f.name)
-            values = {a: getattr(each[name, a], f.name) for a in algos}
             if f.name == "algo":
                 cells.append(" or ".join(f"`{a}`" for a in algos))
-            elif any(v != values[algos[0]] for v in values.values()):
-                cells.append(", ".join(f"`{_value(v)}` ({a})" for a, v in values.items()))
             elif f.name != "num_envs" and getattr(halved[name], f.name) != value:
                 cells.append(f"`num_envs` ({_value(value)} at {presets[name].num_envs} envs)")
             else:

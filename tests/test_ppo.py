@@ -150,14 +150,3 @@ def test_vmap_over_seeds_matches_single_runs():
     for x, y in zip(jax.tree.leaves(single.actor_params), jax.tree.leaves(batched.actor_params)):
         np.testing.assert_allclose(np.asarray(x), np.asarray(y[0]), rtol=1e-4, atol=1e-5)
         assert not np.allclose(np.asarray(y[0]), np.asarray(y[1]))
-
-
-def test_elastic_ppo_default_preset_sets_its_own_clipping_and_entropy():
-    ppo, eppo = default_preset("ppo"), default_preset("eppo")
-    assert (ppo.clip_eps, ppo.entropy_coef) == (0.1, 1e-3)
-    assert (eppo.clip_eps, eppo.entropy_coef) == (0.05, 0.01)
-    # Everything else is the family's, and a field given by the caller wins.
-    same = {f: getattr(ppo, f) for f in ("total_steps", "lr_final_fraction", "learning_rate", "epochs")}
-    assert same == {f: getattr(eppo, f) for f in same}
-    assert default_preset("eppo", clip_eps=0.2).clip_eps == 0.2
-    assert float(eppo.hyperparams().entropy_coef) == pytest.approx(0.01)

@@ -121,9 +121,14 @@ def test_help_is_generated_from_the_config_fields(algo, field, doc, capsys):
     assert field in out and doc in out and "--run-dir" in out and "--resume" in out
 
 
-@pytest.mark.parametrize("algo,clip", [("ppo", "0.1"), ("eppo", "0.05")])
-def test_help_shows_the_algorithms_own_preset_values(algo, clip, capsys):
+# Each value differs from the config dataclass's own default, so the help must come from the preset.
+@pytest.mark.parametrize("algo,preset,field,value", [
+    ("eppo", "default", "PPO ratio clipping.", "0.05"),
+    ("ppo", "paper", "Adam learning rate of policy and value networks.", "0.0003"),
+    ("seac", "paper", "Adam learning rate of the policy.", "0.0002"),
+])
+def test_help_shows_the_chosen_presets_values(algo, preset, field, value, capsys):
     with pytest.raises(SystemExit):
-        train_module.main(["--algo", algo, "--help"])
+        train_module.main(["--algo", algo, "--preset", preset, "--help"])
     out = " ".join(capsys.readouterr().out.split())
-    assert f"PPO ratio clipping. (default: {clip})" in out
+    assert f"{field} (default: {value})" in out
