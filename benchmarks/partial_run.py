@@ -45,13 +45,19 @@ class PartialRun:
                              "use the same flags or another --out")
 
     @staticmethod
-    def kept_settings(out_dir: str) -> dict | None:
-        """The settings a killed run saved in ``out_dir`` (None if it left no partial file)."""
+    def kept(out_dir: str) -> dict | None:
+        """What a killed run saved in ``out_dir`` (None if it left no partial file)."""
         path = _path(out_dir)
         if not os.path.exists(path):
             return None
         with open(path) as f:
-            return json.load(f)["settings"]
+            return json.load(f)
+
+    @staticmethod
+    def kept_settings(out_dir: str) -> dict | None:
+        """The settings a killed run saved in ``out_dir`` (None if it left no partial file)."""
+        kept = PartialRun.kept(out_dir)
+        return None if kept is None else kept["settings"]
 
     def restored(self, key: str, default=None):
         """What the killed run had kept under ``key`` (``default`` if nothing, or not resuming)."""

@@ -1,7 +1,7 @@
 """Time to a success level, ours against Brax's trainer on the same env, one seed each on equal terms.
 
     python -m benchmarks.race [--algos seac sac eppo ppo] [--seeds 0] [--level 0.95]
-                              [--budget-minutes 5] [--out results/race.json] [--tiny]
+                              [--budget-minutes 5] [--out results/race.json] [--tiny] [--keep]
 
 The report's side-by-side run is not a race: ours trains all its seeds vmapped in one program
 (twice the work per second with two seeds) and evaluates PPO every 2 M env steps, Brax's
@@ -18,6 +18,7 @@ included, interpreter start and imports not.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -128,18 +129,39 @@ def main(argv=None) -> dict:
                         help="each run stops at its first evaluation after this many minutes (default 5)")
     parser.add_argument("--tiny", action="store_true", help="the smoke-test size of ours and Brax's (a test of the race)")
     parser.add_argument("--out", default="results/race.json")
+    parser.add_argument("--keep", action="store_true",
+                        help="keep the rows of --out's race (same level, budget and size) for the algorithms and "
+                        "seeds not raced now, e.g. after one preset changed; every row names its commit")
     args = parser.parse_args(argv)
     if not 0.0 < args.level <= 1.0:
         parser.error(f"--level={args.level} must be a success rate in (0, 1]")
     if not 0 < args.budget_minutes < math.inf:
         parser.error(f"--budget-minutes={args.budget_minutes} must be > 0 and finite")
+    settings = {"level": args.level, "budget_s": args.budget_minutes * 60, "tiny": args.tiny}
+    raced = {(algo, seed) for algo in args.algos for seed in args.seeds}
+    kept = _kept_rows(parser, args.out, settings, raced) if args.keep else []  # checked before hours of racing
     code = code_version()  # the code the race starts with (files may change while it runs)
-    rows = [race(algo, seed, args.level, args.budget_minutes * 60, args.tiny) for algo in args.algos for seed in args.seeds]
+    rows = [race(algo, seed, args.level, args.budget_minutes * 60, args.tiny) | {"code": code}
+            for algo in args.algos for seed in args.seeds]
     for r in rows:
         times = "  ".join(f"{leg} {_seconds(r[leg]['time_to_level'])}" for leg in LEGS)
         print(f"{r['algo']:5s} seed {r['seed']}: to {args.level:.0%}: {times}", file=sys.stderr)
-    return write_result(args.out, {"benchmark": "race", "level": args.level, "budget_s": args.budget_minutes * 60,
-                                   "tiny": args.tiny, "rows": rows}, code)
+    rows = sorted(kept + rows, key=lambda r: (ALGOS.index(r["algo"]), r["seed"]))
+    return write_result(args.out, {"benchmark": "race", **settings, "rows": rows}, code)
+
+
+def _kept_rows(parser: argparse.ArgumentParser, path: str, settings: dict, raced: set) -> list[dict]:
+    """The rows of the race in ``path`` that this one does not run again, each with the commit
+    it was raced at; refuses a missing file or one raced under other settings."""
+    if not os.path.isfile(path):
+        parser.error(f"--keep needs --out naming an earlier race's result; {path!r} is not a file")
+    with open(path) as f:
+        earlier = json.load(f)
+    changed = [f"{k}: {earlier.get(k)!r} (in {path}) -> {v!r}" for k, v in settings.items() if earlier.get(k) != v]
+    if changed:
+        parser.error(f"--keep: the race in {path} ran under other settings ({'; '.join(changed)}); use its flags")
+    return [r if "code" in r else r | {"code": earlier.get("code")}
+            for r in earlier["rows"] if (r["algo"], r["seed"]) not in raced]
 
 
 def _seconds(value: float | None) -> str:

@@ -67,6 +67,9 @@ SKIPPED: dict[str, str] = {
     'pip install -e ".[tensorboard]"': "already installed (tensorboardX is in the dev extra); installing would change the running venv",
     "bash .ci/run": "runs the whole test suite, this file included: it would recurse",
     "tensorboard --logdir runs": "starts a server that never exits (and tensorboard itself is not a dependency)",
+    "python -m benchmarks.race --algos eppo ppo --seeds 0 1 --budget-minutes 4 --keep --out results/race.json":
+        "--keep adds to an earlier full race's results/race.json, which the page's directory does not hold (and a "
+        "tiny race refuses to keep rows of another size); tests/test_race.py runs --keep",
 }
 
 # Modules whose every command is left to another test (runs of them here would repeat it).

@@ -3,6 +3,7 @@ runs each trainer in, and the code version its result names."""
 
 from __future__ import annotations
 
+import json
 import re
 
 import numpy as np
@@ -61,3 +62,26 @@ def test_bad_race_flags_are_refused_naming_the_value(argv, message, capsys):
     with pytest.raises(SystemExit):
         race.main(argv)
     assert message in capsys.readouterr().err
+
+
+def test_a_race_with_keep_replaces_the_rows_it_runs_and_keeps_the_others_with_their_commit(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "race.json"
+    earlier = {"level": 0.95, "budget_s": 300.0, "tiny": False, "code": {"commit": "a" * 40, "changed": False},
+               "rows": [{"algo": algo, "seed": seed, "old": True} for algo in ("seac", "ppo") for seed in (0, 1)]}
+    out.write_text(json.dumps(earlier))
+    leg = {"time_to_level": 1.0}
+    monkeypatch.setattr(race, "race", lambda algo, seed, *args: {"algo": algo, "seed": seed, "old": False,
+                                                                  **{name: leg for name in race.LEGS}})
+    monkeypatch.setattr(race, "code_version", lambda: {"commit": "b" * 40, "changed": False})
+    written = race.main(["--algos", "ppo", "eppo", "--seeds", "1", "--keep", "--out", str(out)])
+    assert [(r["algo"], r["seed"], r["old"], r["code"]["commit"][0]) for r in written["rows"]] == [
+        ("seac", 0, True, "a"), ("seac", 1, True, "a"), ("eppo", 1, False, "b"), ("ppo", 0, True, "a"),
+        ("ppo", 1, False, "b")]
+    assert json.loads(out.read_text())["rows"] == written["rows"]
+    # Another level than the kept rows' is refused before anything races, naming both values.
+    with pytest.raises(SystemExit):
+        race.main(["--algos", "ppo", "--level", "0.9", "--keep", "--out", str(out)])
+    assert "level: 0.95 (in" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        race.main(["--keep", "--out", str(tmp_path / "none.json")])
+    assert "--keep needs --out naming an earlier race's result" in capsys.readouterr().err

@@ -188,3 +188,58 @@ def test_resume_goes_on_from_the_finished_stages(tiny_report, tmp_path, monkeypa
     assert "resumed after the stage 'peers'" in (tmp_path / "report.md").read_text()
     assert not (tmp_path / "partial.json").exists()
     assert rerun == ["race", "python_loop", "throughput"]
+
+
+def test_a_rerun_trains_only_the_algorithms_it_names_and_keeps_the_rest(tiny_report, tmp_path, monkeypatch):
+    data = json.loads((tiny_report / "report.json").read_text())
+    (tmp_path / "report.json").write_text(json.dumps(data))
+    trained = []
+
+    def retrained(algo, seeds, budget_s, out_dir, tiny, say):
+        trained.append(algo)
+        if algo == "ppo" and trained.count("ppo") == 1:
+            raise KeyboardInterrupt  # the first rerun is killed in its second algorithm
+        return data["algorithms"][algo] | {"train_wall_s": 1.0, "retrained": True}
+
+    def must_not_run(*args, **kwargs):
+        raise AssertionError("a kept stage ran again")
+
+    monkeypatch.setattr(collect, "run_algorithm", retrained)
+    for stage in ("brax_trainers", "python_loop"):
+        monkeypatch.setattr(collect.peers, stage, must_not_run)
+    monkeypatch.setattr(collect, "run_race", must_not_run)
+    monkeypatch.setattr(collect, "run_throughput", must_not_run)
+    with pytest.raises(SystemExit, match="seeds: \\[0\\] -> \\[0, 1\\]"):  # the finished run's settings, or nothing
+        report.main(["--tiny", "--seeds", "2", "--out", str(tmp_path), "--rerun", "ppo"])
+    with pytest.raises(KeyboardInterrupt):
+        report.main(["--tiny", "--seeds", "1", "--budget-minutes", "30", "--out", str(tmp_path), "--rerun", "ppo", "eppo", "ppo"])
+    assert json.loads((tmp_path / "report.json").read_text()) == data  # a killed rerun loses nothing
+    race = tmp_path / "race.json"
+    race.write_text(json.dumps(data["race"] | {"level": 0.5}))
+    assert report.main(["--tiny", "--seeds", "1", "--out", str(tmp_path), "--resume", "--race", str(race)]) == 0
+    assert trained == ["eppo", "ppo", "ppo"]  # elastic PPO, done before the kill, is not trained again
+    redone = json.loads((tmp_path / "report.json").read_text())
+    assert list(redone["algorithms"]) == list(data["algorithms"])
+    for algo, r in redone["algorithms"].items():
+        assert r.get("retrained", False) == (algo in ("eppo", "ppo"))
+    assert {k: redone[k] for k in ("peers", "python_loop", "throughput")} == {k: data[k] for k in ("peers", "python_loop", "throughput")}
+    assert redone["race"]["level"] == 0.5  # --race replaced the kept race
+    assert redone["settings"]["argv"] == data["settings"]["argv"] and redone["machine"] == data["machine"]
+    (rerun,) = redone["reruns"]
+    assert rerun["runs"] == ["ppo", "eppo"] and rerun["budget_minutes"] == 30
+    replaced = sum(data["algorithms"][a]["train_wall_s"] for a in ("eppo", "ppo"))
+    assert redone["total_wall_s"] > data["total_wall_s"] - replaced
+    page = (tmp_path / "report.md").read_text()
+    assert "trained PPO (5 Hz), elastic PPO again" in page and "(the reruns below included)" in page
+    assert not (tmp_path / "partial.json").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--rerun", "dqn"], "argument --rerun: invalid choice: 'dqn'"),
+    (["--rerun", "ppo", "--resume"], "--rerun starts from --out's finished report.json"),
+    (["--rerun", "ppo"], "is not a file"),
+])
+def test_a_bad_report_rerun_is_refused_naming_what_is_allowed(argv, message, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        report.main(["--out", str(tmp_path), *argv])
+    assert exit_.value.code == 2 and message in capsys.readouterr().err

@@ -30,7 +30,8 @@ from benchmarks.claims.runs import (CONDITIONS, EVAL_TASKS, VARIANTS, config_for
                                    train_and_measure)
 from benchmarks.claims.verdicts import judge
 from benchmarks.partial_run import PartialRun
-from benchmarks.results_io import code_version, machine_info
+from benchmarks.rerun import finished_for_rerun, rerun_record
+from benchmarks.results_io import machine_info
 from benchmarks.smoke import tiny_training
 
 __all__ = ["main"]
@@ -84,7 +85,7 @@ def _parse(argv) -> argparse.Namespace:
         parser.error(f"--conditions {unknown} unknown; allowed: {list(BREAKING)}")
     if args.rerun:
         args.rerun = list(dict.fromkeys(args.rerun))  # a run named twice trains once
-    args.finished = _finished_for_rerun(parser, args) if args.rerun else None
+    args.finished = finished_for_rerun(parser, args, "claims.json", lambda run: run["runs"]) if args.rerun else None
     resuming = args.resume and args.out and not args.from_json
     left = PartialRun.kept_settings(args.out) if resuming else None  # what a killed run left
     if resuming and left is None and os.path.isfile(os.path.join(args.out, "claims.json")):
@@ -102,24 +103,6 @@ def _parse(argv) -> argparse.Namespace:
     except ValueError as err:
         parser.error(str(err))
     return args
-
-
-def _finished_for_rerun(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict:
-    """The finished claims run that ``--rerun`` trains runs of again (refusing what cannot be)."""
-    if args.resume or args.from_json:
-        parser.error("--rerun starts from --out's finished claims.json; it takes neither --resume (a killed "
-                     "rerun goes on with --resume alone) nor --from-json")
-    if not args.out:
-        parser.error("--rerun needs --out naming the folder of a finished claims run")
-    path = os.path.join(args.out, "claims.json")
-    if not os.path.isfile(path):
-        parser.error(f"--rerun needs --out naming a finished claims run; {path!r} is not a file")
-    with open(path) as f:
-        finished = json.load(f)
-    unknown = [name for name in args.rerun if name not in finished["runs"]]
-    if unknown:
-        parser.error(f"--rerun {unknown} not in {path}; its runs: {list(finished['runs'])}")
-    return finished
 
 
 def plan(settings: dict) -> list[tuple[str, str, int, dict | None]]:
@@ -167,10 +150,7 @@ def collect(args: argparse.Namespace, say) -> dict:
         kept = {k: v for k, v in args.finished["runs"].items() if k not in args.rerun}
         replaced_s = sum(args.finished["runs"][name]["wall_s"] for name in args.rerun)
         data |= {"runs": kept, "machine": args.finished["machine"],
-                 "reruns": args.finished.get("reruns", []) + [{"runs": list(args.rerun), "argv": args.argv,
-                                                                "date": time.strftime("%Y-%m-%d"),
-                                                                "code": code_version(), "machine": machine_info(),
-                                                                "budget_minutes": args.budget_minutes}],
+                 "reruns": args.finished.get("reruns", []) + [rerun_record(args.rerun, args.argv, args.budget_minutes)],
                  "wall_s_before": args.finished["total_wall_s"] - replaced_s}
         partial.keep(data, "rerun started")  # so that a rerun killed in its first run can --resume
     elif data["reruns"]:  # a killed rerun, resumed: the page still names the command and machine that began it all

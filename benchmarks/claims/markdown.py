@@ -9,7 +9,7 @@ import os
 from benchmarks.claims.intervals import Interval, mean_interval
 from benchmarks.claims.runs import CONDITIONS, setting_rows
 from benchmarks.claims.verdicts import RETURN_MARGIN, STEPS, TIME, TIME_MARGIN_S, values
-from benchmarks.results_io import commit_label
+from benchmarks.rerun import reruns_paragraph
 
 CLAIM_TITLES = {
     "fewer_steps": "1. SEAC needs fewer control steps than SAC at 5 Hz",
@@ -141,17 +141,6 @@ def _pending(data: dict) -> str:
             f"({', '.join(data['pending'])}); the conditions they belong to are left out. `--resume` trains them.\n")
 
 
-def _reruns(data: dict) -> str:
-    """A paragraph naming the runs trained again after the first command (empty if none)."""
-    lines = []
-    for r in data.get("reruns", []):
-        commit = commit_label(r["code"]) or "outside git"
-        lines.append(f"Then `python -m benchmarks.claims {shlex.join(r['argv'])}` trained {', '.join(r['runs'])} "
-                     f"again ({r['date']}, commit {commit}, {r['machine']['cpu_count']} CPU cores, budget "
-                     f"{r['budget_minutes']:g} min a run); the runs it did not name were kept as they were.")
-    return "\n" + "\n".join(lines) + "\n" if lines else ""
-
-
 def write_markdown(data: dict, figure: str | None) -> str:
     """claims.md's text."""
     s, m = data["settings"], data["machine"]
@@ -163,7 +152,7 @@ def write_markdown(data: dict, figure: str | None) -> str:
 Made by `python -m benchmarks.claims {shlex.join(s['argv'])}` in {data['total_wall_s'] / 60:.1f} minutes{reruns_too} on
 {m['cpu_count']} CPU cores ({m['machine']}, jax {m['jax_version']}). Every number is in `claims.json`;
 `python -m benchmarks.claims --from-json claims.json` redraws this page.
-{_reruns(data)}{_pending(data)}
+{reruns_paragraph(data.get("reruns", []), "benchmarks.claims", "a run")}{_pending(data)}
 Seeds: {s['seeds']} per algorithm on the default physics, {s['sweep_seeds']} per setting of the sweep, {s['condition_seeds']}
 per run of a breaking condition; the seeds of a run are vmapped in one program (budget {s['budget_minutes']} min a run).
 Every seed is evaluated deterministically on 1000 fresh tasks (seed s of every algorithm meets the same

@@ -2,6 +2,7 @@
 
     python -m benchmarks.report --out reports/NAME [--seeds N] [--budget-minutes M]
     python -m benchmarks.report --from-json reports/NAME/report.json [--out DIR] [--race RACE_JSON]
+    python -m benchmarks.report --out reports/NAME --rerun ppo eppo [--race RACE_JSON]  # train these again, keep the rest
 
 Trains SEAC, SAC (5 Hz), PPO (5 Hz) and elastic PPO on their default presets with N seeds
 each (the seeds of one algorithm vmapped in one program), evaluates every seed on the same
@@ -10,7 +11,8 @@ own SAC and PPO trainers on the same env (5 Hz and elastic), the race to 95% suc
 them (``benchmarks.race``: one seed each, nothing compiled), a single-env Python loop, and
 the env and training throughput benchmarks, and writes ``report.md``, five PNG figures and
 ``report.json`` (every number; ``--from-json`` redraws figures and tables from it without
-training).
+training). ``--rerun`` trains named algorithms of a finished report again (their preset or
+code changed) and keeps the rest; the report names each rerun's command and commit.
 """
 
 from __future__ import annotations
@@ -18,9 +20,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 
 from benchmarks.report import collect, markdown
+from benchmarks.report.labels import ALGOS
+from benchmarks.rerun import finished_for_rerun
 from benchmarks.results_io import read_result
 
 __all__ = ["main"]
@@ -55,7 +60,15 @@ def main(argv=None) -> int:
                         "running it; with --from-json, add or replace the report's race")
     parser.add_argument("--resume", action="store_true",
                         help="go on from the stages a killed run left in --out/partial.json (same flags)")
+    parser.add_argument("--rerun", nargs="+", default=None, choices=ALGOS, metavar="ALGO",
+                        help=f"train these algorithms of --out/report.json again (one of {', '.join(ALGOS)}; e.g. "
+                        "ppo after its preset changed) and keep everything else, the race too unless --race "
+                        "gives a new one; a killed rerun goes on with --resume alone")
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
+    if args.rerun:
+        args.rerun = list(dict.fromkeys(args.rerun))  # an algorithm named twice trains once
+    args.finished = finished_for_rerun(parser, args, "report.json", lambda run: run["algorithms"]) if args.rerun else None
     if args.claims is not None and not os.path.isfile(args.claims):
         # Checked now, not after the training: a bad path would lose the whole report.
         parser.error(f"--claims {args.claims!r} is not a file (give the claims.json of a benchmarks.claims run)")

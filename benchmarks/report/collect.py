@@ -17,6 +17,7 @@ import numpy as np
 # The library pieces the report uses.
 from benchmarks import peers, race, train_throughput
 from benchmarks.partial_run import PartialRun
+from benchmarks.rerun import rerun_record
 from benchmarks.results_io import machine_info, read_result
 from benchmarks.smoke import tiny_training
 from benchmarks.seeds import evaluate_seeds, train_seeds
@@ -33,6 +34,8 @@ from benchmarks.report.labels import ALGOS, LABELS, SUCCESS_LEVELS, TASKS_FEW, T
 TASKS_100_SEED = 2024
 TASKS_1000_SEED = 2025
 EXAMPLE_TASKS = 4
+KEPT_STAGES = ("peers", "race", "python_loop", "throughput")
+"""The stages after the training that a resumed run or a rerun keeps when it has them."""
 # Compute energy per decision is estimated, not measured: an embedded board of the Raspberry
 # Pi 4 class reaches ~13 GFLOP/s float32 at ~4 W, about 0.3 nJ per FLOP.
 JOULES_PER_FLOP = 3e-10
@@ -147,25 +150,42 @@ def run_race(tiny: bool, budget_minutes: float) -> dict:
 
 
 def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
-    """Run everything and return the report's JSON (with ``args.resume``, skip finished stages)."""
+    """Run everything and return the report's JSON (with ``args.resume``, skip finished stages;
+    with ``args.rerun``, train those algorithms of ``args.finished`` again and keep the rest)."""
     seeds = list(range(args.seeds))
     budget_s = args.budget_minutes * 60
     few, many = _task_counts(args.tiny)
     settings = {"seeds": seeds, "budget_minutes": args.budget_minutes, "peer_budget_minutes": args.peer_budget_minutes,
                 "tiny": args.tiny, "tasks100_seed": TASKS_100_SEED, "tasks1000_seed": TASKS_1000_SEED,
                 "tasks_few": few, "tasks_many": many,
-                "joules_per_flop": JOULES_PER_FLOP, "argv": sys.argv[1:]}
-    same = ("seeds", "budget_minutes", "peer_budget_minutes", "tiny", "tasks100_seed", "tasks1000_seed")
-    run = PartialRun(args.out, settings, same, getattr(args, "resume", False), say)
+                "joules_per_flop": JOULES_PER_FLOP, "argv": args.argv}
+    # What the results depend on; a rerun may train under another budget (its record names it).
+    depends = ("seeds", "tiny", "tasks100_seed", "tasks1000_seed")
+    same = (*depends, "budget_minutes", "peer_budget_minutes")
+    finished = getattr(args, "finished", None)
+    resume = getattr(args, "resume", False)
+    if finished:
+        PartialRun.check_same(finished["settings"], settings, depends, os.path.join(args.out, "report.json"))
+    a_rerun = finished or (resume and "reruns" in (PartialRun.kept(args.out) or {}))
+    run = PartialRun(args.out, settings, depends if a_rerun else same, resume, say)
     data: dict = {
         "settings": settings,
         "machine": machine_info(),
         "paper": PAPER,
         "algorithms": run.restored("algorithms", {}),
     }
-    for stage in ("peers", "race"):
+    for stage in KEPT_STAGES:
         if run.restored(stage) is not None:
             data[stage] = run.restored(stage)
+    if finished:
+        data |= {key: finished[key] for key in ("settings", "machine", *KEPT_STAGES) if key in finished}
+        data["algorithms"] = {a: r for a, r in finished["algorithms"].items() if a not in args.rerun}
+        data["reruns"] = finished.get("reruns", []) + [rerun_record(args.rerun, args.argv, args.budget_minutes)]
+        replaced_s = sum(finished["algorithms"][a]["train_wall_s"] for a in args.rerun)
+        data["wall_s_before"] = finished["total_wall_s"] - replaced_s
+        run.keep(data, "rerun started")  # so that a rerun killed in its first algorithm can --resume
+    elif run.restored("reruns"):  # a killed rerun, resumed: the first command's settings and machine stay
+        data |= {key: run.restored(key) for key in ("settings", "machine", "reruns", "wall_s_before")}
     if run.earlier is not None:
         data["settings"]["resumed_after"] = run.earlier["done"]
 
@@ -174,7 +194,10 @@ def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
             continue
         say(f"== training {LABELS[algo]} ({len(seeds)} seed(s) vmapped)")
         data["algorithms"][algo] = run_algorithm(algo, seeds, budget_s, args.out, args.tiny, say)
+        data["algorithms"] = {a: data["algorithms"][a] for a in ALGOS if a in data["algorithms"]}
         run.keep(data, algo)
+    if getattr(args, "race", None) and a_rerun:
+        data["race"] = read_result(args.race)  # a rerun's new race replaces the kept one
     if "peers" not in data:
         say("== Brax's trainers on the same env")
         data["peers"] = peers.brax_trainers(
@@ -189,10 +212,12 @@ def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
             say("== the race to 95% success: one seed each, ours and Brax's trainer, nothing compiled")
             data["race"] = run_race(args.tiny, args.peer_budget_minutes)
         run.keep(data, "race")
-    say("== single-env Python loop")
-    data["python_loop"] = peers.python_loop(seconds=0.5 if args.tiny else 10.0, small=args.tiny)
-    say("== throughput benchmarks")
-    data["throughput"] = run_throughput(args.tiny)
-    data["total_wall_s"] = run.elapsed()
+    if "python_loop" not in data:
+        say("== single-env Python loop")
+        data["python_loop"] = peers.python_loop(seconds=0.5 if args.tiny else 10.0, small=args.tiny)
+    if "throughput" not in data:
+        say("== throughput benchmarks")
+        data["throughput"] = run_throughput(args.tiny)
+    data["total_wall_s"] = data.pop("wall_s_before", 0.0) + run.elapsed()
     run.finish()
     return data

@@ -8,6 +8,7 @@ import os
 from benchmarks.report.figures import draw_all
 from benchmarks.report.labels import LABELS, task_counts
 from benchmarks.report.tables import peer_table, race_table, results_table, throughput_tables, time_to_table
+from benchmarks.rerun import reruns_paragraph
 from benchmarks.results_io import commit_label
 
 
@@ -16,14 +17,15 @@ def write_markdown(data: dict, out_dir: str, figures: dict[str, str]) -> str:
     s = data["settings"]
     few, many = task_counts(data)
     budget_notes = [LABELS[a] for a, r in data["algorithms"].items() if r["stopped_by_budget"]]
+    reruns_too = " (the reruns below included)" if data.get("reruns") else ""
     resumed = (f" (resumed after the stage '{s['resumed_after']}' of a killed run; the time counts both parts)"
                if s.get("resumed_after") else "")
     md = f"""# SEAC on the point-mass task: report
 
-Made by `python -m benchmarks.report {' '.join(s['argv'])}` in {data['total_wall_s'] / 60:.1f} minutes{resumed} on
+Made by `python -m benchmarks.report {' '.join(s['argv'])}` in {data['total_wall_s'] / 60:.1f} minutes{resumed}{reruns_too} on
 {data['machine']['cpu_count']} CPU cores ({data['machine']['machine']}, jax {data['machine']['jax_version']}, {', '.join(data['machine']['devices'])}).
 Every number below is in `report.json`; `python -m benchmarks.report --from-json report.json` redraws it.
-
+{reruns_paragraph(data.get("reruns", []), "benchmarks.report", "per algorithm", lambda a: LABELS[a])}
 Each algorithm trains its default preset (networks {', '.join(sorted({str(tuple(r['config']['actor_widths'])) for r in data['algorithms'].values()}))}; see docs/algorithms.md) with seeds {s['seeds']} vmapped in one program
 (budget {s['budget_minutes']} min per algorithm{'; stopped by the budget: ' + ', '.join(budget_notes) if budget_notes else ''}).
 Evaluations are deterministic (the policy's mean action). "{many} tasks" are fresh tasks from task seed
@@ -97,7 +99,6 @@ def race_section(data: dict) -> str:
         return ""
     r = data["race"]
     source = f"From `{r['source']}`, made" if r.get("source") else "Made"
-    commit = commit_label(r.get("code"))
     return f"""
 ## The race to {r['level']:.0%} success: one seed per run, nothing compiled (`python -m benchmarks.race`)
 
@@ -107,10 +108,24 @@ with an empty compilation cache, then again with the cache that run filled, as a
 finds it), both evaluate {'16' if r['tiny'] else '1 000'} fresh tasks at the same env steps (ours at the spacing of
 Brax's evaluations), and each stops at its first evaluation at or above {r['level']:.0%} (budget
 {r['budget_s'] / 60:.3g} min). A time runs from the trainer's call until that evaluation's result is known.
-{source} on {r['cpu_count']} CPU cores{f' at commit {commit}' if commit else ''}.
+{source} on {r['cpu_count']} CPU cores{_race_commits(r)}.
 
 {race_table(r)}
 """
+
+
+def _race_commits(race: dict) -> str:
+    """Where the race's rows ran: at one commit, or (rows kept by ``race --keep``) at each
+    commit with its algorithms; empty outside git."""
+    by_commit: dict[str | None, list[str]] = {}
+    for row in race["rows"]:
+        names = by_commit.setdefault(commit_label(row.get("code", race.get("code"))), [])
+        if LABELS[row["algo"]] not in names:
+            names.append(LABELS[row["algo"]])
+    if len(by_commit) == 1:
+        commit = next(iter(by_commit))
+        return f" at commit {commit}" if commit else ""
+    return " at commits " + ", ".join(f"{c or 'outside git'} ({', '.join(names)})" for c, names in by_commit.items())
 
 
 def claims_section(data: dict) -> str:
