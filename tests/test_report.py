@@ -230,7 +230,8 @@ def test_a_rerun_trains_only_the_algorithms_it_names_and_keeps_the_rest(tiny_rep
     replaced = sum(data["algorithms"][a]["train_wall_s"] for a in ("eppo", "ppo"))
     assert redone["total_wall_s"] > data["total_wall_s"] - replaced
     page = (tmp_path / "report.md").read_text()
-    assert "trained PPO (5 Hz), elastic PPO again" in page and "(the reruns below included)" in page
+    assert "trained PPO (5 Hz), elastic PPO again" in page
+    assert "(resumed after the stage 'eppo' of a killed run; the time counts both parts; the reruns below included)" in page
     assert not (tmp_path / "partial.json").exists()
 
 

@@ -17,12 +17,12 @@ def write_markdown(data: dict, out_dir: str, figures: dict[str, str]) -> str:
     s = data["settings"]
     few, many = task_counts(data)
     budget_notes = [LABELS[a] for a, r in data["algorithms"].items() if r["stopped_by_budget"]]
-    reruns_too = " (the reruns below included)" if data.get("reruns") else ""
-    resumed = (f" (resumed after the stage '{s['resumed_after']}' of a killed run; the time counts both parts)"
-               if s.get("resumed_after") else "")
+    notes = ([f"resumed after the stage '{s['resumed_after']}' of a killed run; the time counts both parts"]
+             if s.get("resumed_after") else []) + (["the reruns below included"] if data.get("reruns") else [])
+    resumed = f" ({'; '.join(notes)})" if notes else ""
     md = f"""# SEAC on the point-mass task: report
 
-Made by `python -m benchmarks.report {' '.join(s['argv'])}` in {data['total_wall_s'] / 60:.1f} minutes{resumed}{reruns_too} on
+Made by `python -m benchmarks.report {' '.join(s['argv'])}` in {data['total_wall_s'] / 60:.1f} minutes{resumed} on
 {data['machine']['cpu_count']} CPU cores ({data['machine']['machine']}, jax {data['machine']['jax_version']}, {', '.join(data['machine']['devices'])}).
 Every number below is in `report.json`; `python -m benchmarks.report --from-json report.json` redraws it.
 {reruns_paragraph(data.get("reruns", []), "benchmarks.report", "per algorithm", lambda a: LABELS[a])}
