@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import re
+from pathlib import Path
 
 import pytest
 
@@ -192,6 +193,8 @@ def test_resume_goes_on_from_the_finished_stages(tiny_report, tmp_path, monkeypa
 
 def test_a_rerun_trains_only_the_algorithms_it_names_and_keeps_the_rest(tiny_report, tmp_path, monkeypatch):
     data = json.loads((tiny_report / "report.json").read_text())
+    example = Path(__file__).resolve().parents[1] / "reports" / "2026-12-25-cpu2" / "report.json"
+    data["claims"] = json.loads(example.read_text())["claims"]  # a claims section (--claims) stays unless replaced
     (tmp_path / "report.json").write_text(json.dumps(data))
     trained = []
 
@@ -224,13 +227,14 @@ def test_a_rerun_trains_only_the_algorithms_it_names_and_keeps_the_rest(tiny_rep
         assert r.get("retrained", False) == (algo in ("eppo", "ppo"))
     assert {k: redone[k] for k in ("peers", "python_loop", "throughput")} == {k: data[k] for k in ("peers", "python_loop", "throughput")}
     assert redone["race"]["level"] == 0.5  # --race replaced the kept race
+    assert redone["claims"] == data["claims"]
     assert redone["settings"]["argv"] == data["settings"]["argv"] and redone["machine"] == data["machine"]
     (rerun,) = redone["reruns"]
     assert rerun["runs"] == ["ppo", "eppo"] and rerun["budget_minutes"] == 30
     replaced = sum(data["algorithms"][a]["train_wall_s"] for a in ("eppo", "ppo"))
     assert redone["total_wall_s"] > data["total_wall_s"] - replaced
     page = (tmp_path / "report.md").read_text()
-    assert "trained PPO (5 Hz), elastic PPO again" in page
+    assert "trained PPO (5 Hz), elastic PPO again" in page and "## The paper's claims, tested with seeds" in page
     assert "(resumed after the stage 'eppo' of a killed run; the time counts both parts; the reruns below included)" in page
     assert not (tmp_path / "partial.json").exists()
 

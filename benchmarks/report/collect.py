@@ -178,14 +178,15 @@ def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
         if run.restored(stage) is not None:
             data[stage] = run.restored(stage)
     if finished:
-        data |= {key: finished[key] for key in ("settings", "machine", *KEPT_STAGES) if key in finished}
+        data |= {key: finished[key] for key in ("settings", "machine", "claims", *KEPT_STAGES) if key in finished}
         data["algorithms"] = {a: r for a, r in finished["algorithms"].items() if a not in args.rerun}
         data["reruns"] = finished.get("reruns", []) + [rerun_record(args.rerun, args.argv, args.budget_minutes)]
         replaced_s = sum(finished["algorithms"][a]["train_wall_s"] for a in args.rerun)
         data["wall_s_before"] = finished["total_wall_s"] - replaced_s
         run.keep(data, "rerun started")  # so that a rerun killed in its first algorithm can --resume
     elif run.restored("reruns"):  # a killed rerun, resumed: the first command's settings and machine stay
-        data |= {key: run.restored(key) for key in ("settings", "machine", "reruns", "wall_s_before")}
+        data |= {key: run.restored(key) for key in ("settings", "machine", "claims", "reruns", "wall_s_before")
+                 if run.restored(key) is not None}
     if run.earlier is not None:
         data["settings"]["resumed_after"] = run.earlier["done"]
 
