@@ -11,6 +11,7 @@ import shlex
 import time
 from collections.abc import Callable
 
+from benchmarks.partial_run import PartialRun
 from benchmarks.results_io import code_version, commit_label, machine_info
 
 
@@ -33,6 +34,16 @@ def finished_for_rerun(parser: argparse.ArgumentParser, args: argparse.Namespace
     if unknown:
         parser.error(f"--rerun {unknown} not in {path}; its runs: {list(runs_of(finished))}")
     return finished
+
+
+def refuse_resuming_finished(parser: argparse.ArgumentParser, args: argparse.Namespace, filename: str,
+                             what: str) -> None:
+    """Refuse ``--resume`` where ``args.out`` holds a finished ``filename`` and no partial run:
+    there is nothing to resume, and training it all again would overwrite it."""
+    if (args.resume and args.out and not args.from_json and PartialRun.kept(args.out) is None
+            and os.path.isfile(os.path.join(args.out, filename))):
+        parser.error(f"--resume: {args.out!r} holds a finished {filename} and no partial.json: nothing to resume "
+                     f"(training it all again would overwrite it; --rerun {what} trains {what.lower()}s of it again)")
 
 
 def rerun_record(names, argv, budget_minutes: float) -> dict:

@@ -248,3 +248,12 @@ def test_a_bad_report_rerun_is_refused_naming_what_is_allowed(argv, message, tmp
     with pytest.raises(SystemExit) as exit_:
         report.main(["--out", str(tmp_path), *argv])
     assert exit_.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_resume_of_a_finished_report_is_refused_not_trained_again(tmp_path, capsys):
+    (tmp_path / "report.json").write_text("{}")
+    with pytest.raises(SystemExit) as exit_:
+        report.main(["--out", str(tmp_path), "--resume"])
+    assert exit_.value.code == 2
+    assert "holds a finished report.json and no partial.json: nothing to resume" in capsys.readouterr().err
+

@@ -30,7 +30,7 @@ from benchmarks.claims.runs import (CONDITIONS, EVAL_TASKS, VARIANTS, config_for
                                    train_and_measure)
 from benchmarks.claims.verdicts import judge
 from benchmarks.partial_run import PartialRun
-from benchmarks.rerun import finished_for_rerun, rerun_record
+from benchmarks.rerun import finished_for_rerun, refuse_resuming_finished, rerun_record
 from benchmarks.results_io import machine_info
 from benchmarks.smoke import tiny_training
 
@@ -86,11 +86,9 @@ def _parse(argv) -> argparse.Namespace:
     if args.rerun:
         args.rerun = list(dict.fromkeys(args.rerun))  # a run named twice trains once
     args.finished = finished_for_rerun(parser, args, "claims.json", lambda run: run["runs"]) if args.rerun else None
+    refuse_resuming_finished(parser, args, "claims.json", "RUN")
     resuming = args.resume and args.out and not args.from_json
     left = PartialRun.kept_settings(args.out) if resuming else None  # what a killed run left
-    if resuming and left is None and os.path.isfile(os.path.join(args.out, "claims.json")):
-        parser.error(f"--resume: {args.out!r} holds a finished claims.json and no partial.json: nothing to resume "
-                     "(training it all again would overwrite it; --rerun RUN trains runs of it again)")
     # A resumed run or a rerun keeps the sweep and conditions it started with.
     kept = args.finished["settings"] if args.finished else left
     if kept and args.sweep is None:

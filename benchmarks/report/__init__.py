@@ -25,7 +25,7 @@ import time
 
 from benchmarks.report import collect, markdown
 from benchmarks.report.labels import ALGOS
-from benchmarks.rerun import finished_for_rerun
+from benchmarks.rerun import finished_for_rerun, refuse_resuming_finished
 from benchmarks.results_io import read_result
 
 __all__ = ["main"]
@@ -69,6 +69,7 @@ def main(argv=None) -> int:
     if args.rerun:
         args.rerun = list(dict.fromkeys(args.rerun))  # an algorithm named twice trains once
     args.finished = finished_for_rerun(parser, args, "report.json", lambda run: run["algorithms"]) if args.rerun else None
+    refuse_resuming_finished(parser, args, "report.json", "ALGO")
     if args.claims is not None and not os.path.isfile(args.claims):
         # Checked now, not after the training: a bad path would lose the whole report.
         parser.error(f"--claims {args.claims!r} is not a file (give the claims.json of a benchmarks.claims run)")
