@@ -45,6 +45,11 @@ class PartialRun:
                              "use the same flags or another --out")
 
     @staticmethod
+    def exists(out_dir: str) -> bool:
+        """Whether a killed run left a partial file in ``out_dir``."""
+        return os.path.exists(_path(out_dir))
+
+    @staticmethod
     def kept(out_dir: str) -> dict | None:
         """What a killed run saved in ``out_dir`` (None if it left no partial file)."""
         path = _path(out_dir)

@@ -16,9 +16,13 @@ from benchmarks.results_io import code_version, commit_label, machine_info
 
 
 def finished_for_rerun(parser: argparse.ArgumentParser, args: argparse.Namespace, filename: str,
-                       runs_of: Callable[[dict], dict]) -> dict:
+                       runs_of: Callable[[dict], dict]) -> dict | None:
     """The finished run in ``args.out/filename`` whose parts ``args.rerun`` names (``runs_of``
-    gives them by name); refuses, naming what is allowed, what cannot be rerun."""
+    gives them by name; None without ``--rerun``); refuses, naming what is allowed, what cannot
+    be rerun. A part named twice is trained once."""
+    if not args.rerun:
+        return None
+    args.rerun = list(dict.fromkeys(args.rerun))
     kind = os.path.splitext(filename)[0]
     if args.resume or args.from_json:
         parser.error(f"--rerun starts from --out's finished {filename}; it takes neither --resume (a killed "
@@ -40,7 +44,7 @@ def refuse_resuming_finished(parser: argparse.ArgumentParser, args: argparse.Nam
                              what: str) -> None:
     """Refuse ``--resume`` where ``args.out`` holds a finished ``filename`` and no partial run:
     there is nothing to resume, and training it all again would overwrite it."""
-    if (args.resume and args.out and not args.from_json and PartialRun.kept(args.out) is None
+    if (args.resume and args.out and not args.from_json and not PartialRun.exists(args.out)
             and os.path.isfile(os.path.join(args.out, filename))):
         parser.error(f"--resume: {args.out!r} holds a finished {filename} and no partial.json: nothing to resume "
                      f"(training it all again would overwrite it; --rerun {what} trains {what.lower()}s of it again)")
@@ -51,6 +55,16 @@ def rerun_record(names, argv, budget_minutes: float) -> dict:
     at which commit, on which machine, under which budget."""
     return {"runs": list(names), "argv": list(argv), "date": time.strftime("%Y-%m-%d"), "code": code_version(),
             "machine": machine_info(), "budget_minutes": budget_minutes}
+
+
+def rerun_start(finished: dict, parts: str, names, argv, budget_minutes: float, wall_s: str) -> dict:
+    """What a rerun's data starts from: the finished run's ``parts`` but the ``names`` it trains
+    again, its machine, its reruns with this one added, and its time less the replaced parts'
+    (each part's ``wall_s``)."""
+    replaced_s = sum(finished[parts][name][wall_s] for name in names)
+    return {parts: {k: v for k, v in finished[parts].items() if k not in names}, "machine": finished["machine"],
+            "reruns": finished.get("reruns", []) + [rerun_record(names, argv, budget_minutes)],
+            "wall_s_before": finished["total_wall_s"] - replaced_s}
 
 
 def reruns_paragraph(reruns: list[dict], program: str, budget_unit: str,

@@ -30,7 +30,7 @@ from benchmarks.claims.runs import (CONDITIONS, EVAL_TASKS, VARIANTS, config_for
                                    train_and_measure)
 from benchmarks.claims.verdicts import judge
 from benchmarks.partial_run import PartialRun
-from benchmarks.rerun import finished_for_rerun, refuse_resuming_finished, rerun_record
+from benchmarks.rerun import finished_for_rerun, refuse_resuming_finished, rerun_start
 from benchmarks.results_io import machine_info
 from benchmarks.smoke import tiny_training
 
@@ -83,9 +83,7 @@ def _parse(argv) -> argparse.Namespace:
     unknown = [c for c in args.conditions or [] if c not in BREAKING]
     if unknown:
         parser.error(f"--conditions {unknown} unknown; allowed: {list(BREAKING)}")
-    if args.rerun:
-        args.rerun = list(dict.fromkeys(args.rerun))  # a run named twice trains once
-    args.finished = finished_for_rerun(parser, args, "claims.json", lambda run: run["runs"]) if args.rerun else None
+    args.finished = finished_for_rerun(parser, args, "claims.json", lambda run: run["runs"])
     refuse_resuming_finished(parser, args, "claims.json", "RUN")
     resuming = args.resume and args.out and not args.from_json
     left = PartialRun.kept_settings(args.out) if resuming else None  # what a killed run left
@@ -145,11 +143,7 @@ def collect(args: argparse.Namespace, say) -> dict:
             "runs": partial.restored("runs", {}), "reruns": partial.restored("reruns", []),
             "wall_s_before": partial.restored("wall_s_before", 0.0)}
     if args.finished:
-        kept = {k: v for k, v in args.finished["runs"].items() if k not in args.rerun}
-        replaced_s = sum(args.finished["runs"][name]["wall_s"] for name in args.rerun)
-        data |= {"runs": kept, "machine": args.finished["machine"],
-                 "reruns": args.finished.get("reruns", []) + [rerun_record(args.rerun, args.argv, args.budget_minutes)],
-                 "wall_s_before": args.finished["total_wall_s"] - replaced_s}
+        data |= rerun_start(args.finished, "runs", args.rerun, args.argv, args.budget_minutes, "wall_s")
         partial.keep(data, "rerun started")  # so that a rerun killed in its first run can --resume
     elif data["reruns"]:  # a killed rerun, resumed: the page still names the command and machine that began it all
         settings |= {k: partial.restored("settings")[k] for k in FIRST_COMMANDS}

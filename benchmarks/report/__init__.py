@@ -66,9 +66,7 @@ def main(argv=None) -> int:
                         "gives a new one; a killed rerun goes on with --resume alone")
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
-    if args.rerun:
-        args.rerun = list(dict.fromkeys(args.rerun))  # an algorithm named twice trains once
-    args.finished = finished_for_rerun(parser, args, "report.json", lambda run: run["algorithms"]) if args.rerun else None
+    args.finished = finished_for_rerun(parser, args, "report.json", lambda run: run["algorithms"])
     refuse_resuming_finished(parser, args, "report.json", "ALGO")
     if args.claims is not None and not os.path.isfile(args.claims):
         # Checked now, not after the training: a bad path would lose the whole report.

@@ -17,7 +17,7 @@ import numpy as np
 # The library pieces the report uses.
 from benchmarks import peers, race, train_throughput
 from benchmarks.partial_run import PartialRun
-from benchmarks.rerun import rerun_record
+from benchmarks.rerun import rerun_start
 from benchmarks.results_io import machine_info, read_result
 from benchmarks.smoke import tiny_training
 from benchmarks.seeds import evaluate_seeds, train_seeds
@@ -178,11 +178,8 @@ def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
         if run.restored(stage) is not None:
             data[stage] = run.restored(stage)
     if finished:
-        data |= {key: finished[key] for key in ("settings", "machine", "claims", *KEPT_STAGES) if key in finished}
-        data["algorithms"] = {a: r for a, r in finished["algorithms"].items() if a not in args.rerun}
-        data["reruns"] = finished.get("reruns", []) + [rerun_record(args.rerun, args.argv, args.budget_minutes)]
-        replaced_s = sum(finished["algorithms"][a]["train_wall_s"] for a in args.rerun)
-        data["wall_s_before"] = finished["total_wall_s"] - replaced_s
+        data |= {key: finished[key] for key in ("settings", "claims", *KEPT_STAGES) if key in finished}
+        data |= rerun_start(finished, "algorithms", args.rerun, args.argv, args.budget_minutes, "train_wall_s")
         run.keep(data, "rerun started")  # so that a rerun killed in its first algorithm can --resume
     elif run.restored("reruns"):  # a killed rerun, resumed: the first command's settings and machine stay
         data |= {key: run.restored(key) for key in ("settings", "machine", "claims", "reruns", "wall_s_before")
