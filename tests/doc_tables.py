@@ -1,6 +1,6 @@
 """The doc tables generated from the code (EnvParams' fields, the configs' fields, the run
 options, the sweepable fields) and from the example report and claims run (the README's
-headline and claims tables):
+headline, claims and env speed tables):
 ``python -m tests.doc_tables --write`` rewrites them in place; ``tests/test_doc_tables.py``
 fails when a page's table differs from its source."""
 
@@ -167,6 +167,13 @@ def report_summary() -> str:
     return summary_table(json.loads((REPO / EXAMPLE_REPORT / "report.json").read_text()))
 
 
+def env_throughput() -> str:
+    """The README's env speed table, from the example report's run of ``benchmarks.env_throughput``."""
+    from benchmarks.report.tables import env_throughput_table
+
+    return env_throughput_table(json.loads((REPO / EXAMPLE_REPORT / "report.json").read_text())["throughput"]["env"])
+
+
 def claims_side_by_side() -> str:
     """The README's claims table, from the example claims run's claims.json."""
     from benchmarks.claims.markdown import side_by_side_table
@@ -182,6 +189,7 @@ GENERATED = {
     ("docs/cli.md", "sweepable-fields"): sweepable_list,
     ("README.md", "report-summary"): report_summary,
     ("README.md", "claims-side-by-side"): claims_side_by_side,
+    ("README.md", "env-throughput"): env_throughput,
 }
 
 

@@ -250,18 +250,22 @@ def peer_table(data: dict) -> str:
          "peer to 95%", "ours to 95%", "peer / ours"], rows)
 
 
-def throughput_tables(data: dict) -> str:
-    """The env and training throughput tables (with the env benchmark's note)."""
-    env_rows = data["throughput"]["env"].get("rows", [])
-    note = data["throughput"]["env"].get("note")
-    parts = [f"Env throughput: {note}."] if note else []
-    parts += [_markdown(
+def env_throughput_table(env: dict) -> str:
+    """The env benchmark's table (``benchmarks.env_throughput``'s result: report.json's or results/'s)."""
+    return _markdown(
         ["envs", "devices", "exact env steps/s", "exact, 1 device", "vmap / batch", "minimal JAX", "minimal NumPy",
          "exact / NumPy", "compile s"],
         [[str(r["num_envs"]), str(r.get("devices", 1)), _fmt(r["exact_steps_per_s"]),
           _fmt(r.get("exact_one_device_steps_per_s")), _fmt(r.get("vmap_over_batch"), 2, "x"), _fmt(r["minimal_jax_steps_per_s"]),
           _fmt(r["minimal_numpy_steps_per_s"]), _fmt(r["exact_over_numpy"], 2, "x"),
-          _fmt(r.get("exact_compile_s"), 2)] for r in env_rows])]
+          _fmt(r.get("exact_compile_s"), 2)] for r in env.get("rows", [])])
+
+
+def throughput_tables(data: dict) -> str:
+    """The env and training throughput tables (with the env benchmark's note)."""
+    note = data["throughput"]["env"].get("note")
+    parts = [f"Env throughput: {note}."] if note else []
+    parts += [env_throughput_table(data["throughput"]["env"])]
     train_rows = data["throughput"]["train"].get("rows", [])
     if train_rows:
         parts.append(_markdown(
