@@ -24,7 +24,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 # The example report the README quotes (its headline table is generated from report.json).
-EXAMPLE_REPORT = "reports/2026-12-25-cpu2"
+EXAMPLE_REPORT = "reports/2026-12-25-fresh-cpu2"
 # The claims run the README quotes (its default-physics table is generated from claims.json).
 EXAMPLE_CLAIMS = "reports/2026-12-18-claims"
 
