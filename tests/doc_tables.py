@@ -160,18 +160,23 @@ def sweepable_list() -> str:
     return "\n".join(lines)
 
 
+def example_report() -> dict:
+    """The example report's report.json, read."""
+    return json.loads((REPO / EXAMPLE_REPORT / "report.json").read_text())
+
+
 def report_summary() -> str:
     """The README's headline table, from the example report's report.json."""
     from benchmarks.report.tables import summary_table
 
-    return summary_table(json.loads((REPO / EXAMPLE_REPORT / "report.json").read_text()))
+    return summary_table(example_report())
 
 
 def env_throughput() -> str:
     """The README's env speed table, from the example report's run of ``benchmarks.env_throughput``."""
     from benchmarks.report.tables import env_throughput_table
 
-    return env_throughput_table(json.loads((REPO / EXAMPLE_REPORT / "report.json").read_text())["throughput"]["env"])
+    return env_throughput_table(example_report()["throughput"]["env"])
 
 
 def claims_side_by_side() -> str:

@@ -6,14 +6,13 @@ from __future__ import annotations
 import json
 import math
 import re
-from pathlib import Path
 
 import pytest
 
 from benchmarks import peers, report
 from benchmarks.report import collect, labels, tables
 from benchmarks.smoke import tiny_training
-from tests.doc_tables import EXAMPLE_REPORT
+from tests.doc_tables import example_report
 
 # The longest test of the suite (every trainer compiles once, the benchmarks run): run by
 # .ci/run's slow pass beside one other worker (its stages use about one core each; its
@@ -194,8 +193,7 @@ def test_resume_goes_on_from_the_finished_stages(tiny_report, tmp_path, monkeypa
 
 def test_a_rerun_trains_only_the_algorithms_it_names_and_keeps_the_rest(tiny_report, tmp_path, monkeypatch):
     data = json.loads((tiny_report / "report.json").read_text())
-    example = Path(__file__).resolve().parents[1] / EXAMPLE_REPORT / "report.json"
-    data["claims"] = json.loads(example.read_text())["claims"]  # a claims section (--claims) stays unless replaced
+    data["claims"] = example_report()["claims"]  # a claims section (--claims) stays unless replaced
     (tmp_path / "report.json").write_text(json.dumps(data))
     trained = []
 
