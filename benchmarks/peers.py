@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from seac_jax.compilation_cache import cache_use
 from seac_jax.configs import FIXED_RATE_DURATION, default_preset, paper_preset
 from seac_jax.env import EnvParams, PointMassEnv
 from seac_jax.algos.sac import make_sac
@@ -90,7 +91,7 @@ def brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | Non
         trainer = ppo.train
         updates_per_env_step = cfg.epochs * minibatches / (num_envs * unroll)
     curve: list[dict] = []
-    start = time.perf_counter()
+    start, cache_before = time.perf_counter(), cache_use()
 
     def on_eval(step, metrics):
         if "eval/episode_reached_goal" not in metrics:
@@ -131,6 +132,7 @@ def brax_run(kind: str, elastic: bool, budget_s: float, num_timesteps: int | Non
         "curve": curve,
         "wall_s": wall,
         "stopped_by_budget": stopped == ["budget"],
+        "compilation": cache_use().since(cache_before)._asdict(),
         "env_steps": trained_steps,
         # Over the whole run, evaluations and compilation included (as for ours).
         "env_steps_per_s": trained_steps / wall if wall > 0 else float("nan"),

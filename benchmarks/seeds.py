@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from seac_jax.compilation_cache import CacheUse, cache_use
 from seac_jax.configs import Config
 from seac_jax.loop import train
 from seac_jax.members import Members
@@ -37,6 +38,8 @@ class SeedRuns:
     wall_s: float
     """Seconds from start to the last chunk, compilation included."""
     stopped_by_budget: bool
+    compilation: CacheUse
+    """The programs the run loaded from the persistent compilation cache and compiled."""
 
     def state(self, i: int):
         """The train state of the i-th seed."""
@@ -50,7 +53,7 @@ def train_seeds(
     progress: Callable[[str], None] | None = None,
 ) -> SeedRuns:
     """Train ``config`` for every seed at once; stop at an evaluation once ``budget_s`` is spent."""
-    start = time.perf_counter()
+    start, before = time.perf_counter(), cache_use()
 
     def say(line: dict) -> None:
         if progress is not None:
@@ -62,7 +65,9 @@ def train_seeds(
 
     states, history = train(config, seeds=list(seeds), budget_s=budget_s, log=say, checkpoint_every=None)
     curve = [{"env_steps": line["env_steps"], "wall_time": line["wall_time"], **line["eval"]} for line in history]
-    return SeedRuns(config, list(seeds), states, curve, time.perf_counter() - start, step_plan(config).ended_early(history))
+    wall_s = time.perf_counter() - start
+    return SeedRuns(config, list(seeds), states, curve, wall_s, step_plan(config).ended_early(history),
+                    cache_use().since(before))
 
 
 def evaluate_seeds(runs: SeedRuns, key: jax.Array, episodes: int) -> EvalMetrics:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import os
 import sys
+from typing import NamedTuple
 
 ENV_VAR = "SEAC_JAX_COMPILATION_CACHE"
 OFF_VALUES = ("", "0", "off", "false", "no")
@@ -36,6 +37,9 @@ MIN_COMPILE_SECONDS = 0.5
 # The names JAX's LRU cache gives an entry's two files, and its lock (jax/_src/lru_cache.py).
 PROGRAM_SUFFIX, ATIME_SUFFIX, LOCK_FILE = "-cache", "-atime", ".lockfile"
 LOCK_TIMEOUT_S = 10.0
+# JAX's monitoring events: one per compilation that consults the cache, one per program it loads.
+REQUEST_EVENT = "/jax/compilation_cache/compile_requests_use_cache"
+HIT_EVENT = "/jax/compilation_cache/cache_hits"
 # The /proc/cpuinfo lines that say which code a CPU runs (x86: model and flags; ARM: part and features).
 CPUINFO_FIELDS = ("model name", "flags", "CPU implementer", "CPU part", "Features")
 
@@ -119,3 +123,37 @@ def remove_unfinished_entries(directory: str) -> list[str]:
     except (filelock.Timeout, OSError):
         return []
     return sorted(unfinished)
+
+
+class CacheUse(NamedTuple):
+    """Programs this process took from the persistent cache and compiled, since counting began."""
+
+    loaded: int
+    """Programs read from the cache instead of compiled."""
+    compiled: int
+    """Programs compiled (the cache on but without them); none are counted with the cache off."""
+
+    def since(self, earlier: CacheUse) -> CacheUse:
+        """The programs counted after ``earlier``."""
+        return CacheUse(self.loaded - earlier.loaded, self.compiled - earlier.compiled)
+
+
+_EVENTS = {REQUEST_EVENT: 0, HIT_EVENT: 0}
+_COUNTING = False
+
+
+def _count(event: str, **_) -> None:
+    if event in _EVENTS:
+        _EVENTS[event] += 1
+
+
+def cache_use() -> CacheUse:
+    """This process's cache use so far (counting starts at the first call)."""
+    global _COUNTING
+    if not _COUNTING:
+        import jax
+
+        jax.monitoring.register_event_listener(_count)
+        _COUNTING = True
+    hits = _EVENTS[HIT_EVENT]
+    return CacheUse(hits, _EVENTS[REQUEST_EVENT] - hits)

@@ -36,21 +36,13 @@ jax.config.update("jax_numpy_rank_promotion", "raise")
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 
 # In-process counts of the session cache's use, for the summary at the end of the run.
-_CACHE_EVENTS = {"/jax/compilation_cache/compile_requests_use_cache": 0, "/jax/compilation_cache/cache_hits": 0}
-
-
-def _count_cache_event(event, **_):
-    if event in _CACHE_EVENTS:
-        _CACHE_EVENTS[event] += 1
-
-
-jax.monitoring.register_event_listener(_count_cache_event)
+compilation_cache.cache_use()
 
 
 def pytest_sessionfinish(session):
     """Under pytest-xdist, a worker hands its cache counts to the controller."""
     if hasattr(session.config, "workeroutput"):
-        session.config.workeroutput["compilation_cache"] = list(_CACHE_EVENTS.values())
+        session.config.workeroutput["compilation_cache"] = list(compilation_cache.cache_use())
 
 
 _WORKER_COUNTS: list[list[int]] = []
@@ -66,7 +58,7 @@ def pytest_testnodedown(node, error):
 
 def pytest_terminal_summary(terminalreporter):
     """One line: how many programs the test processes loaded from the session cache and compiled."""
-    counts = _WORKER_COUNTS or [list(_CACHE_EVENTS.values())]
-    requests, hits = (sum(c[i] for c in counts) for i in range(2))
+    counts = _WORKER_COUNTS or [list(compilation_cache.cache_use())]
+    loaded, compiled = (sum(c[i] for c in counts) for i in range(2))
     where = f"{len(_WORKER_COUNTS)} workers" if _WORKER_COUNTS else "this process"
-    terminalreporter.write_line(f"compilation cache ({where}): {hits} programs loaded, {requests - hits} compiled")
+    terminalreporter.write_line(f"compilation cache ({where}): {loaded} programs loaded, {compiled} compiled")

@@ -10,6 +10,7 @@ import platform
 import re
 import subprocess
 import sys
+import time
 
 import jax
 import jax.numpy as jnp
@@ -24,15 +25,14 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RUN = """
 import json, sys
 import jax, numpy as np
-from jax import monitoring
-counts = {"/jax/compilation_cache/cache_hits": 0, "/jax/compilation_cache/cache_misses": 0}
-monitoring.register_event_listener(lambda name, **kw: name in counts and counts.__setitem__(name, counts[name] + 1))
+from seac_jax.compilation_cache import cache_use
 from seac_jax.loop import train
 from tests.tiny import tiny_config
+before = cache_use()
 state, history = train(tiny_config("seac"), checkpoint_every=None)
+use = cache_use().since(before)
 leaves = [np.asarray(x).tolist() for x in jax.tree.leaves(state.actor_params)]
-print("RESULT " + json.dumps({"hits": counts["/jax/compilation_cache/cache_hits"],
-      "misses": counts["/jax/compilation_cache/cache_misses"], "actor": leaves, "eval": history[-1]["eval"]}))
+print("RESULT " + json.dumps({"hits": use.loaded, "misses": use.compiled, "actor": leaves, "eval": history[-1]["eval"]}))
 """
 
 
@@ -164,6 +164,26 @@ def test_an_entry_whose_write_never_finished_is_removed_and_the_cache_takes_new_
     new = [p.name for p in tmp_path.iterdir() if p.name.endswith("-cache") and not p.name.startswith("jit_b")]
     assert new and all((tmp_path / (n.removesuffix("-cache") + "-atime")).exists() for n in new)
     assert cache.remove_unfinished_entries(str(tmp_path)) == []
+
+
+def test_cache_use_counts_a_program_compiled_then_loaded():
+    offset = float(time.time_ns() % 1_000_003)  # a program no earlier session cached
+
+    def cache_use_probe(x):
+        return jnp.tan(x) * 0.625 + offset
+
+    previous = jax.config.jax_persistent_cache_min_compile_time_secs
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    try:
+        uses = []
+        for _ in range(2):
+            jax.clear_caches()  # the second compilation must come from the disk, not from memory
+            before = cache.cache_use()
+            jax.jit(cache_use_probe).lower(jax.ShapeDtypeStruct((13,), jnp.float32)).compile()
+            uses.append(cache.cache_use().since(before))
+    finally:
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", previous)
+    assert uses == [cache.CacheUse(loaded=0, compiled=1), cache.CacheUse(loaded=1, compiled=0)]
 
 
 def test_the_sessions_own_entries_outlive_a_run_started_on_its_cache():

@@ -155,6 +155,21 @@ def test_the_benchmarks_and_peers_write_complete_finite_rows(tiny_report):
         assert all(math.isfinite(point["mean_return"]) for point in peer["curve"]), name
 
 
+def test_the_time_to_solve_table_counts_each_runs_programs_where_the_report_recorded_them(tiny_report):
+    data = json.loads((tiny_report / "report.json").read_text())
+    runs = [*data["algorithms"].values(), *data["peers"].values()]
+    for run in runs:  # each trains programs no earlier run of this process built
+        use = run["compilation"]
+        assert min(use["loaded"], use["compiled"]) >= 0 and use["loaded"] + use["compiled"] > 0, use
+    rows = _tables(tables.time_to_table(data))[0]
+    assert len(rows) == len(runs)
+    assert [row[-1] for row in rows] == [f"{r['compilation']['loaded']} / {r['compilation']['compiled']}" for r in runs]
+    # A report made before the count existed is drawn as before: no column of dashes.
+    older = {**data, **{part: {name: {k: v for k, v in run.items() if k != "compilation"}
+                               for name, run in data[part].items()} for part in ("algorithms", "peers")}}
+    assert [len(row) for row in _tables(tables.time_to_table(older))[0]] == [len(row) - 1 for row in rows]
+
+
 def test_from_json_redraws_the_same_report(tiny_report, tmp_path):
     assert report.main(["--from-json", str(tiny_report / "report.json"), "--out", str(tmp_path)]) == 0
     assert (tmp_path / "report.md").read_text() == (tiny_report / "report.md").read_text()

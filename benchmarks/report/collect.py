@@ -85,6 +85,7 @@ def run_algorithm(algo: str, seeds: list[int], budget_s: float, out_dir: str, ti
         "curve": runs.curve,
         "train_wall_s": runs.wall_s,
         "stopped_by_budget": runs.stopped_by_budget,
+        "compilation": runs.compilation._asdict(),
         "env_steps": runs.curve[-1]["env_steps"] if runs.curve else 0,
         "time_to": {str(level): first_reaching(runs.curve, level) for level in SUCCESS_LEVELS},
         "tasks100": {

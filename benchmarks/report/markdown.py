@@ -7,7 +7,8 @@ import os
 
 from benchmarks.report.figures import draw_all
 from benchmarks.report.labels import LABELS, task_counts
-from benchmarks.report.tables import peer_table, race_table, results_table, throughput_tables, time_to_table
+from benchmarks.report.tables import (peer_table, race_table, records_programs, results_table, throughput_tables,
+                                      time_to_table)
 from benchmarks.rerun import reruns_paragraph
 from benchmarks.results_io import commit_label
 
@@ -66,7 +67,9 @@ Ours: mean success over the seeds (all seeds train together, so this is the time
 Brax: one seed, its own evaluator (deterministic, {'16' if s['tiny'] else '1000'} envs, always 500 steps).
 A time can only be as fine as the evaluations: the first one comes after compilation and one
 chunk of training, the next ones at the interval shown (ours evaluate every `eval_every` env
-steps of the preset, Brax a fixed number of times per run).
+steps of the preset, Brax a fixed number of times per run). A run that loads its programs from
+the persistent compilation cache (an earlier run on this machine compiled them) reaches its first
+evaluation sooner than a first run; {programs_note(data)}
 
 {time_to_table(data)}
 {race_section(data)}
@@ -91,6 +94,13 @@ ratio of updates at the loop's update rate.
     with open(path, "w") as f:
         f.write(md)
     return path
+
+
+def programs_note(data: dict) -> str:
+    """Where the time-to-solve table says which runs loaded their programs, or that this report did not record it."""
+    if records_programs(data):
+        return "the last column counts the programs each run loaded and compiled."
+    return "this report did not record which runs did (reports made since the count exists do)."
 
 
 def race_section(data: dict) -> str:

@@ -186,23 +186,42 @@ def _eval_timing(curve: list[dict]) -> tuple[float | None, float | None]:
     return times[0], (float(np.median(np.diff(times))) if len(times) > 1 else None)
 
 
+def _programs(run: dict) -> str:
+    """The programs a training run loaded from the compilation cache and compiled, as "loaded / compiled"."""
+    use = run.get("compilation")
+    return "-" if use is None else f"{use['loaded']} / {use['compiled']}"
+
+
+def records_programs(data: dict) -> bool:
+    """Whether the report counted the programs its training runs loaded from the compilation cache."""
+    return any("compilation" in run for run in [*data["algorithms"].values(), *data["peers"].values()])
+
+
 def time_to_table(data: dict) -> str:
-    """Time to solve: wall seconds until evaluation success first reached each level, ours and Brax's."""
+    """Time to solve: wall seconds until evaluation success first reached each level, ours and Brax's.
+
+    Reports that recorded it add the programs each run loaded from the
+    persistent compilation cache and compiled: a run that loads its programs reaches its first
+    evaluation sooner, so its times are not those of a first run.
+    """
+    with_programs = records_programs(data)
     rows = []
     for algo, run in data["algorithms"].items():
         seed0 = first_reaching(run["curve"], 0.95, seed=0)
         first, interval = _eval_timing(run["curve"])
         rows.append([f"ours: {LABELS[algo]}"] + [_fmt(run["time_to"].get(str(lv)), 3, " s") for lv in SUCCESS_LEVELS]
                     + [_fmt(seed0, 3, " s"), _fmt(first, 3, " s"), _fmt(interval, 2, " s"),
-                       _fmt(run["train_wall_s"], 3, " s")])
+                       _fmt(run["train_wall_s"], 3, " s")] + ([_programs(run)] if with_programs else []))
     for name, run in data["peers"].items():
         cells = [_fmt(first_reaching(run["curve"], lv), 3, " s") for lv in SUCCESS_LEVELS]
         first, interval = _eval_timing(run["curve"])
         suffix = " (budget)" if run["stopped_by_budget"] else ""
         rows.append([name.replace("_", " ")] + cells + [cells[-1], _fmt(first, 3, " s"), _fmt(interval, 2, " s"),
-                                                       _fmt(run["wall_s"], 3, " s") + suffix])
+                                                       _fmt(run["wall_s"], 3, " s") + suffix]
+                    + ([_programs(run)] if with_programs else []))
     return _markdown(["trainer", "to 90% success", "to 95% success", "seed 0 to 95%", "first evaluation",
-                      "between evaluations", "wall time of the run"], rows)
+                      "between evaluations", "wall time of the run"]
+                     + (["programs loaded from the cache / compiled"] if with_programs else []), rows)
 
 
 def peer_table(data: dict) -> str:
