@@ -149,13 +149,20 @@ VARIANTS = (("sac", False), ("sac", True), ("ppo", False), ("ppo", True))
 TINY_VARIANTS = (("sac", True), ("ppo", False))
 
 
-def brax_trainers(budget_s: float, progress=None, tiny: bool = False, num_timesteps: int | None = None) -> dict[str, dict]:
+def run_names(tiny: bool = False) -> list[str]:
+    """The names of the Brax runs a report makes (``TINY_VARIANTS``' with ``tiny``)."""
+    return [run_name(*variant) for variant in (TINY_VARIANTS if tiny else VARIANTS)]
+
+
+def brax_trainers(budget_s: float, progress=None, tiny: bool = False, num_timesteps: int | None = None,
+                  kept: dict[str, dict] | None = None) -> dict[str, dict]:
     """Brax's sac.train and ppo.train on PointMassEnv, 5 Hz and elastic (``TINY_VARIANTS`` with
-    ``tiny``), each capped at budget_s."""
+    ``tiny``), each capped at budget_s; the runs ``kept`` names are kept, not run again."""
+    kept = kept or {}
     out = {}
     for kind, elastic in TINY_VARIANTS if tiny else VARIANTS:
-        run = brax_run(kind, elastic, budget_s, num_timesteps, progress, tiny)
-        out[run["name"]] = run
+        name = run_name(kind, elastic)
+        out[name] = kept[name] if name in kept else brax_run(kind, elastic, budget_s, num_timesteps, progress, tiny)
     return out
 
 

@@ -221,9 +221,15 @@ def test_a_rerun_trains_only_the_algorithms_it_names_and_keeps_the_rest(tiny_rep
     def must_not_run(*args, **kwargs):
         raise AssertionError("a kept stage ran again")
 
+    ran_beside = []
+
+    def brax_again(kind, elastic, *args, **kwargs):  # Brax's trainer beside a rerun algorithm
+        ran_beside.append(peers.run_name(kind, elastic))
+        return data["peers"][peers.run_name(kind, elastic)] | {"wall_s": 2.0, "retrained": True}
+
     monkeypatch.setattr(collect, "run_algorithm", retrained)
-    for stage in ("brax_trainers", "python_loop"):
-        monkeypatch.setattr(collect.peers, stage, must_not_run)
+    monkeypatch.setattr(collect.peers, "brax_run", brax_again)
+    monkeypatch.setattr(collect.peers, "python_loop", must_not_run)
     monkeypatch.setattr(collect, "run_race", must_not_run)
     monkeypatch.setattr(collect, "run_throughput", must_not_run)
     with pytest.raises(SystemExit, match="seeds: \\[0\\] -> \\[0, 1\\]"):  # the finished run's settings, or nothing
@@ -239,15 +245,20 @@ def test_a_rerun_trains_only_the_algorithms_it_names_and_keeps_the_rest(tiny_rep
     assert list(redone["algorithms"]) == list(data["algorithms"])
     for algo, r in redone["algorithms"].items():
         assert r.get("retrained", False) == (algo in ("eppo", "ppo"))
-    assert {k: redone[k] for k in ("peers", "python_loop", "throughput")} == {k: data[k] for k in ("peers", "python_loop", "throughput")}
+    assert {k: redone[k] for k in ("python_loop", "throughput")} == {k: data[k] for k in ("python_loop", "throughput")}
+    # Brax's PPO at 5 Hz takes PPO's preset: it ran again, once (after the kill), and only it.
+    assert ran_beside == ["brax_ppo_5hz"] and list(redone["peers"]) == list(data["peers"])
+    for name, r in redone["peers"].items():
+        assert r == (data["peers"][name] | {"wall_s": 2.0, "retrained": True} if name == "brax_ppo_5hz" else data["peers"][name])
     assert redone["race"]["level"] == 0.5  # --race replaced the kept race
     assert redone["claims"] == data["claims"]
     assert redone["settings"]["argv"] == data["settings"]["argv"] and redone["machine"] == data["machine"]
     (rerun,) = redone["reruns"]
-    assert rerun["runs"] == ["ppo", "eppo"] and rerun["budget_minutes"] == 30
-    replaced = sum(data["algorithms"][a]["train_wall_s"] for a in ("eppo", "ppo"))
+    assert rerun["runs"] == ["ppo", "eppo"] and rerun["budget_minutes"] == 30 and rerun["peers"] == ["brax_ppo_5hz"]
+    replaced = sum(data["algorithms"][a]["train_wall_s"] for a in ("eppo", "ppo")) + data["peers"]["brax_ppo_5hz"]["wall_s"]
     assert redone["total_wall_s"] > data["total_wall_s"] - replaced
     page = (tmp_path / "report.md").read_text()
+    assert "ran again with them, as they take our presets' settings: brax ppo 5hz." in page
     assert "trained PPO (5 Hz), elastic PPO again" in page and "## The paper's claims, tested with seeds" in page
     assert "(resumed after the stage 'eppo' of a killed run; the time counts both parts; the reruns below included)" in page
     assert not (tmp_path / "partial.json").exists()

@@ -12,7 +12,8 @@ them (``benchmarks.race``: one seed each, nothing compiled), a single-env Python
 the env and training throughput benchmarks, and writes ``report.md``, five PNG figures and
 ``report.json`` (every number; ``--from-json`` redraws figures and tables from it without
 training). ``--rerun`` trains named algorithms of a finished report again (their preset or
-code changed) and keeps the rest; the report names each rerun's command and commit.
+code changed), with the Brax trainer beside each (it takes their preset), and keeps the rest;
+the report names each rerun's command and commit.
 """
 
 from __future__ import annotations
@@ -62,8 +63,9 @@ def main(argv=None) -> int:
                         help="go on from the stages a killed run left in --out/partial.json (same flags)")
     parser.add_argument("--rerun", nargs="+", default=None, choices=ALGOS, metavar="ALGO",
                         help=f"train these algorithms of --out/report.json again (one of {', '.join(ALGOS)}; e.g. "
-                        "ppo after its preset changed) and keep everything else, the race too unless --race "
-                        "gives a new one; a killed rerun goes on with --resume alone")
+                        "ppo after its preset changed), with Brax's trainer beside each (it takes their preset), "
+                        "and keep everything else, the race too unless --race gives a new one; a killed rerun goes "
+                        "on with --resume alone")
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
     args.finished = finished_for_rerun(parser, args, "report.json", lambda run: run["algorithms"])

@@ -28,7 +28,7 @@ from seac_jax.evaluate import traces
 from seac_jax.learning_curve import first_reaching
 from seac_jax.rollout import summarize
 
-from benchmarks.report.labels import ALGOS, LABELS, SUCCESS_LEVELS, TASKS_FEW, TASKS_MANY
+from benchmarks.report.labels import ALGOS, LABELS, PEER_ALGOS, SUCCESS_LEVELS, TASKS_FEW, TASKS_MANY
 
 # The 100 tasks every algorithm meets (the paper's "one uniform seed"), and 1000 others.
 TASKS_100_SEED = 2024
@@ -181,6 +181,11 @@ def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
     if finished:
         data |= {key: finished[key] for key in ("settings", "claims", *KEPT_STAGES) if key in finished}
         data |= rerun_start(finished, "algorithms", args.rerun, args.argv, args.budget_minutes, "train_wall_s")
+        # Brax's trainer beside a rerun algorithm takes that algorithm's preset: it runs again too.
+        again = [name for name in data.get("peers", {}) if PEER_ALGOS[name] in args.rerun]
+        data["peers"] = {name: r for name, r in data.get("peers", {}).items() if name not in again}
+        data["reruns"][-1]["peers"] = again
+        data["wall_s_before"] -= sum(finished["peers"][name]["wall_s"] for name in again)
         run.keep(data, "rerun started")  # so that a rerun killed in its first algorithm can --resume
     elif run.restored("reruns"):  # a killed rerun, resumed: the first command's settings and machine stay
         data |= {key: run.restored(key) for key in ("settings", "machine", "claims", "reruns", "wall_s_before")
@@ -197,11 +202,11 @@ def collect(args: argparse.Namespace, say: Callable[[str], None]) -> dict:
         run.keep(data, algo)
     if getattr(args, "race", None) and a_rerun:
         data["race"] = read_result(args.race)  # a rerun's new race replaces the kept one
-    if "peers" not in data:
+    if set(data.get("peers", {})) != set(peers.run_names(args.tiny)):
         say("== Brax's trainers on the same env")
         data["peers"] = peers.brax_trainers(
             args.peer_budget_minutes * 60, progress=say,
-            num_timesteps=4096 if args.tiny else None, tiny=args.tiny,
+            num_timesteps=4096 if args.tiny else None, tiny=args.tiny, kept=data.get("peers"),
         )
         run.keep(data, "peers")
     if "race" not in data:

@@ -26,7 +26,7 @@ def write_markdown(data: dict, out_dir: str, figures: dict[str, str]) -> str:
 Made by `python -m benchmarks.report {' '.join(s['argv'])}` in {data['total_wall_s'] / 60:.1f} minutes{resumed} on
 {data['machine']['cpu_count']} CPU cores ({data['machine']['machine']}, jax {data['machine']['jax_version']}, {', '.join(data['machine']['devices'])}).
 Every number below is in `report.json`; `python -m benchmarks.report --from-json report.json` redraws it.
-{reruns_paragraph(data.get("reruns", []), "benchmarks.report", "per algorithm", lambda a: LABELS[a])}
+{reruns_paragraph(data.get("reruns", []), "benchmarks.report", "per algorithm", lambda a: LABELS[a])}{peers_rerun_note(data)}
 Each algorithm trains its default preset (networks {', '.join(sorted({str(tuple(r['config']['actor_widths'])) for r in data['algorithms'].values()}))}; see docs/algorithms.md) with seeds {s['seeds']} vmapped in one program
 (budget {s['budget_minutes']} min per algorithm{'; stopped by the budget: ' + ', '.join(budget_notes) if budget_notes else ''}).
 Evaluations are deterministic (the policy's mean action). "{many} tasks" are fresh tasks from task seed
@@ -94,6 +94,15 @@ ratio of updates at the loop's update rate.
     with open(path, "w") as f:
         f.write(md)
     return path
+
+
+def peers_rerun_note(data: dict) -> str:
+    """The Brax trainers a rerun ran again beside the algorithms it named (they take those presets), or nothing."""
+    again = [name.replace("_", " ") for r in data.get("reruns", []) for name in r.get("peers", [])]
+    if not again:
+        return ""
+    return (f"Brax's trainers set beside those algorithms ran again with them, as they take our presets' settings: "
+            f"{', '.join(again)}.\n")
 
 
 def programs_note(data: dict) -> str:
