@@ -374,6 +374,13 @@ PRESETS: dict[tuple[str, str], Callable[[int], dict]] = {
     ),
 }
 PRESET_NAMES = ("default", "paper")
+# (preset, algorithm) -> values where one algorithm's preset departs from its family's above.
+ALGO_PRESETS: dict[tuple[str, str], dict] = {
+    # Elastic PPO crashes mostly in its first step, on tasks whose obstacle is near the way;
+    # twice the minibatches per pass (of half the size) halve the gap to SEAC there and keep
+    # every seed above 99.5% success (docs/ppo_crashes.md). PPO at 5 Hz meets it without.
+    ("default", "eppo"): dict(minibatches=32),
+}
 
 
 def preset(name: str, algo: str, **overrides) -> Config:
@@ -386,7 +393,7 @@ def preset(name: str, algo: str, **overrides) -> Config:
     if unknown:
         raise ValueError(f"unknown config fields {unknown} for algo={algo!r}; valid ones: {sorted(names)}")
     num_envs = overrides.get("num_envs", CommonConfig.num_envs)
-    values = PRESETS[(name, algo_spec.family)](num_envs) | overrides
+    values = PRESETS[(name, algo_spec.family)](num_envs) | ALGO_PRESETS.get((name, algo), {}) | overrides
     return algo_spec.config_class(algo=algo, **values)
 
 

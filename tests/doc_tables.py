@@ -100,6 +100,8 @@ def config_table(algo: str) -> str:
     # A preset value that follows num_envs (the paper's update-to-data ratio 1) is shown as such.
     halved = {name: preset(name, algo, num_envs=presets[name].num_envs // 2) for name in PRESET_NAMES}
     algos = typing.get_args(typing.get_type_hints(cls)["algo"])
+    # Where another algorithm of the family departs from the preset (configs.ALGO_PRESETS).
+    others = {a: {name: preset(name, a) for name in PRESET_NAMES} for a in algos if a != algo}
     rows = []
     for f in dataclasses.fields(cls):
         kind = "traced" if f.metadata.get("traced") else "static"
@@ -112,6 +114,9 @@ def config_table(algo: str) -> str:
                 cells.append(f"`num_envs` ({_value(value)} at {presets[name].num_envs} envs)")
             else:
                 cells.append(f"`{_value(value)}`" if "EnvParams" not in _value(value) else _value(value))
+            if f.name != "algo":
+                cells[-1] += "".join(f" (`{_value(getattr(p[name], f.name))}` for {a})" for a, p in others.items()
+                                     if getattr(p[name], f.name) != value)
         rows.append([f"`{f.name}`", kind, *cells, docs.get(f.name, "")])
     return _table(["field", "kind", *(f"`{n}` preset" for n in PRESET_NAMES), "meaning"], rows)
 

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from seac_jax.env_params import EnvParams
-from seac_jax.configs import default_preset
+from seac_jax.configs import ALGO_PRESETS, default_preset
 from seac_jax.normalization import normalize, stats_init, stats_update
 from seac_jax.algos.ppo import clipped_surrogate_loss, gae, make_ppo, value_loss
 from seac_jax.networks import pre_tanh_log_prob
@@ -131,6 +133,13 @@ def test_same_seed_same_result_and_no_recompilation(algo):
     assert int(runs[0].env_steps) == 3 * 2 * config.rollout_size
     assert float(runs[0].obs_stats.count) == 3 * 2 * config.rollout_size
     assert np.all(np.isfinite(np.asarray(metrics.policy_loss)))
+
+
+def test_elastic_ppos_default_departs_from_ppos_only_where_its_own_preset_says():
+    ppo, eppo = default_preset("ppo"), default_preset("eppo")
+    differ = {f.name for f in dataclasses.fields(ppo) if getattr(ppo, f.name) != getattr(eppo, f.name)}
+    assert differ == {"algo", *ALGO_PRESETS["default", "eppo"]}
+    assert default_preset("eppo", minibatches=8).minibatches == 8  # an override still wins
 
 
 def test_minibatches_must_divide_rollout():

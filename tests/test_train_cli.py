@@ -124,6 +124,8 @@ def test_help_is_generated_from_the_config_fields(algo, field, doc, capsys):
 # Each value differs from the config dataclass's own default, so the help must come from the preset.
 @pytest.mark.parametrize("algo,preset,field,value", [
     ("eppo", "default", "PPO ratio clipping.", "0.05"),
+    ("eppo", "default", "Shuffled minibatches per pass.", "32"),  # elastic PPO's own (configs.ALGO_PRESETS)
+    ("ppo", "default", "Shuffled minibatches per pass.", "16"),  # its family's, beside it
     ("ppo", "paper", "Adam learning rate of policy and value networks.", "0.0003"),
     ("seac", "paper", "Adam learning rate of the policy.", "0.0002"),
 ])
