@@ -200,9 +200,9 @@ def records_programs(data: dict) -> bool:
 def time_to_table(data: dict) -> str:
     """Time to solve: wall seconds until evaluation success first reached each level, ours and Brax's.
 
-    Reports that recorded it add the programs each run loaded from the
-    persistent compilation cache and compiled: a run that loads its programs reaches its first
-    evaluation sooner, so its times are not those of a first run.
+    Reports that recorded it add the programs each run loaded from the persistent compilation
+    cache and compiled: a run that loads its programs reaches its first evaluation sooner, so
+    its times are not those of a first run.
     """
     with_programs = records_programs(data)
     rows = []
