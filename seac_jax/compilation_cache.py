@@ -37,9 +37,11 @@ MIN_COMPILE_SECONDS = 0.5
 # The names JAX's LRU cache gives an entry's two files, and its lock (jax/_src/lru_cache.py).
 PROGRAM_SUFFIX, ATIME_SUFFIX, LOCK_FILE = "-cache", "-atime", ".lockfile"
 LOCK_TIMEOUT_S = 10.0
-# JAX's monitoring events: one per compilation that consults the cache, one per program it loads.
+# JAX's monitoring events: one per compilation that consults the cache, one per program it
+# loads, one per program it writes (its "cache_misses": compiled, and slow enough to keep).
 REQUEST_EVENT = "/jax/compilation_cache/compile_requests_use_cache"
 HIT_EVENT = "/jax/compilation_cache/cache_hits"
+WRITE_EVENT = "/jax/compilation_cache/cache_misses"
 # The /proc/cpuinfo lines that say which code a CPU runs (x86: model and flags; ARM: part and features).
 CPUINFO_FIELDS = ("model name", "flags", "CPU implementer", "CPU part", "Features")
 
@@ -132,13 +134,15 @@ class CacheUse(NamedTuple):
     """Programs read from the cache instead of compiled."""
     compiled: int
     """Programs compiled (the cache on but without them); none are counted with the cache off."""
+    written: int
+    """Of those, the programs written to the cache (the others compiled faster than its minimum)."""
 
     def since(self, earlier: CacheUse) -> CacheUse:
         """The programs counted after ``earlier``."""
-        return CacheUse(self.loaded - earlier.loaded, self.compiled - earlier.compiled)
+        return CacheUse(*(now - then for now, then in zip(self, earlier)))
 
 
-_EVENTS = {REQUEST_EVENT: 0, HIT_EVENT: 0}
+_EVENTS = {REQUEST_EVENT: 0, HIT_EVENT: 0, WRITE_EVENT: 0}
 _COUNTING = False
 
 
@@ -156,4 +160,4 @@ def cache_use() -> CacheUse:
         jax.monitoring.register_event_listener(_count)
         _COUNTING = True
     hits = _EVENTS[HIT_EVENT]
-    return CacheUse(hits, _EVENTS[REQUEST_EVENT] - hits)
+    return CacheUse(hits, _EVENTS[REQUEST_EVENT] - hits, _EVENTS[WRITE_EVENT])

@@ -20,8 +20,8 @@ from seac_jax import compilation_cache as cache
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-# A tiny run in a fresh interpreter: its final parameters and how many programs JAX
-# compiled (cache misses) and loaded (cache hits) from the persistent cache.
+# A tiny run in a fresh interpreter: its final parameters and how many programs JAX loaded
+# from the persistent cache and wrote to it.
 RUN = """
 import json, sys
 import jax, numpy as np
@@ -32,7 +32,7 @@ before = cache_use()
 state, history = train(tiny_config("seac"), checkpoint_every=None)
 use = cache_use().since(before)
 leaves = [np.asarray(x).tolist() for x in jax.tree.leaves(state.actor_params)]
-print("RESULT " + json.dumps({"hits": use.loaded, "misses": use.compiled, "actor": leaves, "eval": history[-1]["eval"]}))
+print("RESULT " + json.dumps({"hits": use.loaded, "written": use.written, "actor": leaves, "eval": history[-1]["eval"]}))
 """
 
 
@@ -128,10 +128,10 @@ def test_two_runs_at_once_share_an_empty_cache_and_a_third_loads_every_program(t
     directory = tmp_path / "seac_jax" / "xla"  # the default directory under this cache home
     first, second = _run(tmp_path), _run(tmp_path)
     a, b = _result(first), _result(second)
-    assert a["misses"] + b["misses"] >= 4, (a, b)
+    assert a["written"] + b["written"] >= 4, (a, b)
     entries = sorted(os.listdir(directory))
     warm = _result(_run(tmp_path))
-    assert warm["misses"] == 0 and warm["hits"] >= 4, warm
+    assert warm["written"] == 0 and warm["hits"] >= 4, warm
     assert sorted(os.listdir(directory)) == entries  # the warm run wrote nothing new
     assert a["actor"] == b["actor"] == warm["actor"] and a["eval"] == b["eval"] == warm["eval"]
 
@@ -183,7 +183,7 @@ def test_cache_use_counts_a_program_compiled_then_loaded():
             uses.append(cache.cache_use().since(before))
     finally:
         jax.config.update("jax_persistent_cache_min_compile_time_secs", previous)
-    assert uses == [cache.CacheUse(loaded=0, compiled=1), cache.CacheUse(loaded=1, compiled=0)]
+    assert uses == [cache.CacheUse(loaded=0, compiled=1, written=1), cache.CacheUse(loaded=1, compiled=0, written=0)]
 
 
 def test_the_sessions_own_entries_outlive_a_run_started_on_its_cache():

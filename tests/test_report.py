@@ -158,9 +158,10 @@ def test_the_benchmarks_and_peers_write_complete_finite_rows(tiny_report):
 def test_the_time_to_solve_table_counts_each_runs_programs_where_the_report_recorded_them(tiny_report):
     data = json.loads((tiny_report / "report.json").read_text())
     runs = [*data["algorithms"].values(), *data["peers"].values()]
-    for run in runs:  # each trains programs no earlier run of this process built
+    for run in runs:  # how many depends on what this process and the cache held (test_compilation_cache)
         use = run["compilation"]
-        assert min(use["loaded"], use["compiled"]) >= 0 and use["loaded"] + use["compiled"] > 0, use
+        assert all(isinstance(use[k], int) and use[k] >= 0 for k in ("loaded", "compiled", "written")), use
+        assert use["written"] <= use["compiled"], use
     rows = _tables(tables.time_to_table(data))[0]
     assert len(rows) == len(runs)
     assert [row[-1] for row in rows] == [f"{r['compilation']['loaded']} / {r['compilation']['compiled']}" for r in runs]
