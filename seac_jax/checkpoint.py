@@ -36,6 +36,8 @@ import orbax.checkpoint as ocp
 from seac_jax.data_parallel import host_value, is_key
 
 FORMAT = "seac_jax.checkpoint/1"
+# The name orbax's AsyncCheckpointer gives the plain threading.Thread it writes a step in.
+ORBAX_WRITER_THREAD = "async_save"
 
 
 class IncompatibleCheckpointError(ValueError):
@@ -251,7 +253,9 @@ class RunCheckpointer:
         save's other background threads, which go on after the first one failed, are done."""
         self._failed = True
         for thread in threading.enumerate():
-            if thread is not threading.current_thread() and type(thread).__module__.startswith("orbax"):
+            # Orbax's own thread classes, and the plain thread its async checkpointer writes in.
+            ours = type(thread).__module__.startswith("orbax") or thread.name == ORBAX_WRITER_THREAD
+            if thread is not threading.current_thread() and ours:
                 with contextlib.suppress(Exception):  # orbax's threads re-raise their failure on join
                     thread.join(timeout=60)
         if os.path.isdir(self.directory):
